@@ -1,0 +1,195 @@
+"""Finding the bad (and best) rollouts: the paper's Algorithm 1 as DESIGN §6 resolves it.
+
+Each sample becomes the feature ``[θ_k − μ, f(x_k)]`` where ``f`` rescales a per-sample value to the
+policy's spread (eq. 4). Clustering these with k-means, averaging ``f`` per cluster and splitting the
+cluster averages in two with a 1-D 2-means picks out the clusters that stand apart by reward: ``x = r``
+finds the best clusters, ``x = 1/(r̃ + τ)`` (r̃ the rewards normalised to [0, 1]) the worst.
+
+Everything here is deterministic (the KL guard re-solves with the same clusters): k-means starts from
+the Var-Part initialisation (Su & Dy, 2007) — repeatedly split the cluster with the largest squared
+error at the mean of its highest-variance coordinate — instead of random centres.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from dreps_gym.gaussian import Gaussian
+from dreps_gym.validation import check_count, check_positive, check_samples
+
+Selection = Literal["two-means", "fixed"]
+_MAX_LLOYD_ITER = 100
+#: Clusters with fewer members are dropped: one sample says nothing about a region.
+MIN_MEMBERS = 2
+
+
+class ClusterGaussian(Gaussian):
+    """A Gaussian fitted to one cluster, remembering which samples it came from and their mean reward."""
+
+    __slots__ = ("mean_reward", "members")
+
+    def __init__(self, mean: np.ndarray, cov: np.ndarray, members: np.ndarray, mean_reward: float) -> None:
+        super().__init__(mean, cov)
+        self.members = members
+        self.mean_reward = float(mean_reward)
+
+
+def transformed_value(values: np.ndarray, policy_cov: np.ndarray, rho: float) -> np.ndarray:
+    """Eq. (4): ``ρ·sqrt(tr Σ)·(x − min x)/(max x − min x)``; zeros when x is constant.
+
+    The paper adds 1e-9 to the denominator to avoid a division by zero; testing the zero range instead
+    keeps ``f`` independent of the rewards' scale.
+    """
+    spread = float(np.ptp(values))
+    if spread == 0.0:
+        return np.zeros_like(values)
+    return rho * np.sqrt(np.trace(policy_cov)) * (values - values.min()) / spread
+
+
+def low_reward_value(rewards: np.ndarray, tau: float) -> np.ndarray:
+    """``1/(r̃ + τ)``: decreasing in r, largest for the worst samples, finite for any sign of reward."""
+    spread = float(np.ptp(rewards))
+    normalised = (rewards - rewards.min()) / spread if spread > 0.0 else np.zeros_like(rewards)
+    return 1.0 / (normalised + tau)
+
+
+def var_part_centres(features: np.ndarray, n_clusters: int) -> np.ndarray:
+    """Deterministic k-means initialisation by variance partitioning; may return fewer centres."""
+    groups = [np.arange(features.shape[0])]
+    splittable = [True]
+    while len(groups) < n_clusters and any(splittable):
+        errors = [
+            float(((features[g] - features[g].mean(axis=0)) ** 2).sum()) if ok else -1.0
+            for g, ok in zip(groups, splittable, strict=True)
+        ]
+        index = int(np.argmax(errors))
+        group = groups[index]
+        points = features[group]
+        axis = int(np.argmax(points.var(axis=0)))
+        left = points[:, axis] <= points[:, axis].mean()
+        if left.all() or not left.any():
+            splittable[index] = False
+            continue
+        groups[index] = group[left]
+        groups.append(group[~left])
+        splittable[index] = True
+        splittable.append(True)
+    return np.stack([features[g].mean(axis=0) for g in groups])
+
+
+def kmeans(features: np.ndarray, n_clusters: int) -> np.ndarray:
+    """Lloyd's k-means from the Var-Part centres; returns labels ``0..c'−1`` (c' ≤ c, no empty cluster)."""
+    centres = var_part_centres(features, n_clusters)
+    sq_norms = np.einsum("ij,ij->i", features, features)
+    labels = np.full(features.shape[0], -1)
+    for _ in range(_MAX_LLOYD_ITER):
+        distances = sq_norms[:, None] - 2.0 * features @ centres.T + np.einsum("ij,ij->i", centres, centres)
+        new_labels = np.argmin(distances, axis=1)
+        if np.array_equal(new_labels, labels):
+            break
+        labels = new_labels
+        counts = np.bincount(labels, minlength=len(centres))
+        sums = np.zeros_like(centres)
+        np.add.at(sums, labels, features)
+        occupied = counts > 0
+        centres[occupied] = sums[occupied] / counts[occupied, None]
+    _, labels = np.unique(labels, return_inverse=True)
+    return labels
+
+
+def two_means_upper(values: np.ndarray) -> np.ndarray:
+    """Indices of the upper group of an exact 1-D 2-means split of ``values`` (all of them if ≤ 1)."""
+    order = np.argsort(values, kind="stable")
+    if values.size <= 1 or np.ptp(values) == 0.0:
+        return order
+    sorted_values = values[order]
+    best_split, best_error = 1, np.inf
+    for split in range(1, values.size):
+        left, right = sorted_values[:split], sorted_values[split:]
+        error = float(((left - left.mean()) ** 2).sum() + ((right - right.mean()) ** 2).sum())
+        if error < best_error:
+            best_split, best_error = split, error
+    return order[best_split:]
+
+
+def _fit_cluster(
+    thetas: np.ndarray, rewards: np.ndarray, weights: np.ndarray, members: np.ndarray, policy: Gaussian
+) -> ClusterGaussian:
+    """WMLE of one cluster, its covariance shrunk toward the policy's by D/(n_eff + D).
+
+    The shrinkage keeps a cluster with fewer effective members than dimensions well conditioned (never
+    singular) while leaving a large cluster essentially its own covariance.
+    """
+    member_weights = weights[members]
+    if not member_weights.sum() > 0.0:
+        member_weights = np.ones(members.size)
+    member_weights = member_weights / member_weights.sum()
+    points = thetas[members]
+    mean = member_weights @ points
+    centred = points - mean
+    cov = (centred * member_weights[:, None]).T @ centred
+    n_eff = 1.0 / float(member_weights @ member_weights)
+    shrink = policy.dim / (n_eff + policy.dim)
+    cov = (1.0 - shrink) * cov + shrink * policy.cov
+    return ClusterGaussian(mean, cov, members, float(rewards[members].mean()))
+
+
+def select_clusters(
+    thetas: np.ndarray,
+    rewards: np.ndarray,
+    values: np.ndarray,
+    policy: Gaussian,
+    n_clusters: int,
+    n_max: int,
+    rho: float,
+    selection: Selection,
+) -> list[ClusterGaussian]:
+    """Cluster ``[θ − μ, f(values)]``; return up to ``n_max`` clusters with the largest mean f, best first."""
+    if n_max == 0:
+        return []
+    transformed = transformed_value(values, policy.cov, rho)
+    features = np.column_stack([thetas - policy.mean, transformed])
+    labels = kmeans(features, n_clusters)
+    n_found = int(labels.max()) + 1
+    sizes = np.bincount(labels, minlength=n_found)
+    cluster_means = np.bincount(labels, weights=transformed, minlength=n_found) / sizes
+    candidates = two_means_upper(cluster_means) if selection == "two-means" else np.arange(n_found)
+    candidates = [int(c) for c in candidates if sizes[c] >= MIN_MEMBERS]
+    candidates.sort(key=lambda c: (-cluster_means[c], c))
+    return [
+        _fit_cluster(thetas, rewards, transformed, np.flatnonzero(labels == c), policy)
+        for c in candidates[:n_max]
+    ]
+
+
+def cluster_samples(
+    thetas: np.ndarray,
+    rewards: np.ndarray,
+    policy: Gaussian,
+    n_clusters: int,
+    n_low: int,
+    n_high: int,
+    rho: float | None = None,
+    tau: float = 0.1,
+    selection: Selection = "two-means",
+) -> tuple[list[ClusterGaussian], list[ClusterGaussian]]:
+    """Algorithm 1: the low-reward clusters (repulsors) and high-reward clusters (attractors).
+
+    ``selection="two-means"`` keeps the clusters the 1-D 2-means puts in the better group, at most
+    ``n_low``/``n_high`` of them; ``"fixed"`` always keeps the ``n_low``/``n_high`` best (the paper's
+    "manually" chosen counts, e.g. nDREPS' three repulsive clusters). ``rho`` defaults to ``10/D``.
+    """
+    thetas, rewards = check_samples(thetas, rewards, policy.dim)
+    n_clusters = check_count(n_clusters, "n_clusters", 1)
+    n_low, n_high = check_count(n_low, "n_low"), check_count(n_high, "n_high")
+    rho = 10.0 / policy.dim if rho is None else check_positive(rho, "rho")
+    tau = check_positive(tau, "tau")
+    if selection not in ("two-means", "fixed"):
+        raise ValueError(f"selection must be 'two-means' or 'fixed', got {selection!r}")
+    low = select_clusters(
+        thetas, rewards, low_reward_value(rewards, tau), policy, n_clusters, n_low, rho, selection
+    )
+    high = select_clusters(thetas, rewards, rewards, policy, n_clusters, n_high, rho, selection)
+    return low, high

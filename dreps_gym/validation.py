@@ -1,0 +1,100 @@
+"""Input checks shared by the core: every error is a ``ValueError`` that names the offending argument.
+
+Bad input must be refused before it can reach a solver, where it would otherwise surface much later as
+a NaN policy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def as_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
+    """A finite float64 1-D copy of ``value`` (of length ``size`` if given)."""
+    arr = np.array(value, dtype=np.float64)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"{name} must be a non-empty 1-D array, got shape {arr.shape}")
+    if size is not None and arr.size != size:
+        raise ValueError(f"{name} must have length {size}, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+def as_matrix(value: object, name: str, size: int | None = None) -> np.ndarray:
+    """A finite float64 2-D copy of ``value``; square ``size × size`` if ``size`` is given."""
+    arr = np.array(value, dtype=np.float64)
+    if arr.ndim != 2 or arr.size == 0:
+        raise ValueError(f"{name} must be a non-empty 2-D array, got shape {arr.shape}")
+    if size is not None and arr.shape != (size, size):
+        raise ValueError(f"{name} must have shape ({size}, {size}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+def check_samples(thetas: object, rewards: object, dim: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Validate a batch: ``thetas`` (n, D) and ``rewards`` (n,), both finite, n ≥ 1."""
+    theta_arr = as_matrix(thetas, "thetas")
+    if dim is not None and theta_arr.shape[1] != dim:
+        raise ValueError(f"thetas must have {dim} columns (the policy's dimension), got {theta_arr.shape[1]}")
+    reward_arr = np.array(rewards, dtype=np.float64)
+    if reward_arr.ndim == 2 and 1 in reward_arr.shape:
+        reward_arr = reward_arr.ravel()
+    if reward_arr.shape != (theta_arr.shape[0],):
+        raise ValueError(
+            f"rewards must have shape ({theta_arr.shape[0]},) to match thetas, got {reward_arr.shape}"
+        )
+    if not np.all(np.isfinite(reward_arr)):
+        raise ValueError("rewards contain NaN or inf")
+    return theta_arr, reward_arr
+
+
+def check_weights(weights: object | None, n: int) -> np.ndarray:
+    """Non-negative finite weights of length ``n``, normalised to sum to one (None: uniform)."""
+    if weights is None:
+        return np.full(n, 1.0 / n)
+    arr = np.array(weights, dtype=np.float64)
+    if arr.shape != (n,):
+        raise ValueError(f"weights must have shape ({n},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
+        raise ValueError("weights must be finite and non-negative")
+    total = arr.sum()
+    if not total > 0.0:
+        raise ValueError("weights must not all be zero")
+    return arr / total
+
+
+def check_log_ratio(value: object | None, n: int, name: str) -> np.ndarray | None:
+    """Optional per-sample log-density array of length ``n`` (finite)."""
+    if value is None:
+        return None
+    arr = np.array(value, dtype=np.float64)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+def check_positive(value: float, name: str) -> float:
+    """A finite, strictly positive float."""
+    number = float(value)
+    if not np.isfinite(number) or number <= 0.0:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return number
+
+
+def check_non_negative(value: float, name: str) -> float:
+    """A finite float ≥ 0."""
+    number = float(value)
+    if not np.isfinite(number) or number < 0.0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return number
+
+
+def check_count(value: int, name: str, minimum: int = 0) -> int:
+    """An integer ≥ ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)

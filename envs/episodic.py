@@ -1,0 +1,122 @@
+"""The parameter-space episodic interface shared by every dreps-gym task.
+
+Policy search in parameter space treats a whole rollout as one decision: the agent picks a parameter
+vector θ, the task runs it to the end and returns one reward. Expressing that as a Gymnasium env lets
+the same registered ids serve REPS-family trainers, CMA-ES and SB3 agents alike: one ``step`` is one
+rollout, every episode lasts exactly one step, and the observation is a constant context.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+BatchInfo = dict[str, np.ndarray]
+
+
+class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Base class: one step = one rollout of the parameter vector given as the action.
+
+    Subclasses set ``self.action_space`` (a finite ``Box``) in ``__init__`` and implement
+    :meth:`_evaluate_batch`, which maps an ``(n, D)`` array of parameter vectors (already checked and
+    clipped to the action space) to ``(rewards (n,), info)`` where ``info`` maps names to arrays whose
+    first axis has length ``n``. ``step`` and :meth:`evaluate_batch` are both built on it, so the
+    single-rollout and the batched paths can never disagree.
+
+    Observation: a constant context ``np.zeros(1, dtype=float32)`` (these tasks are context-free).
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    #: The environment evaluates many parameter vectors at once; trainers use it for speed.
+    supports_batch: bool = True
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self.observation_space = spaces.Box(low=-1.0, high=1.0, shape=(1,), dtype=np.float32)
+        self._context = np.zeros(1, dtype=np.float32)
+        self._last_batch: np.ndarray | None = None
+        self._last_rewards: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        return self._context.copy(), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        rewards, info = self.evaluate_batch(np.asarray(action, dtype=np.float64)[None, ...])
+        step_info = {key: _scalar_or_array(value[0]) for key, value in info.items()}
+        return self._context.copy(), float(rewards[0]), True, False, step_info
+
+    # ------------------------------------------------------------------ batched path
+    @property
+    def param_dim(self) -> int:
+        """Number of policy parameters D (the action's length)."""
+        return int(np.prod(self.action_space.shape))
+
+    def evaluate_batch(self, thetas: np.ndarray) -> tuple[np.ndarray, BatchInfo]:
+        """Run one rollout per row of ``thetas`` (shape ``(n, D)``) and return ``(rewards, info)``.
+
+        Rows are checked (finite, right length) and clipped to the action space; ``info["clipped"]``
+        says which rows were. Raises ``ValueError`` on bad input instead of returning garbage.
+        """
+        thetas = self.check_actions(thetas)
+        clipped = np.clip(thetas, self.action_space.low, self.action_space.high)
+        was_clipped = np.any(clipped != thetas, axis=1)
+        rewards, info = self._evaluate_batch(clipped)
+        rewards = np.asarray(rewards, dtype=np.float64)
+        if rewards.shape != (thetas.shape[0],):
+            raise RuntimeError(
+                f"{type(self).__name__}._evaluate_batch returned rewards of shape {rewards.shape}"
+            )
+        self._last_batch, self._last_rewards = clipped, rewards
+        return rewards, {**info, "clipped": was_clipped}
+
+    def check_actions(self, thetas: np.ndarray) -> np.ndarray:
+        """Return ``thetas`` as a float64 ``(n, D)`` array or raise ``ValueError`` naming the problem."""
+        arr = np.asarray(thetas, dtype=np.float64)
+        dim = self.param_dim
+        if arr.ndim == 1:
+            arr = arr[None, :]
+        if arr.ndim != 2 or arr.shape[1] != dim:
+            raise ValueError(f"action must have shape ({dim},) or (n, {dim}), got {np.shape(thetas)}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("action contains NaN or inf")
+        return arr
+
+    def _evaluate_batch(self, thetas: np.ndarray) -> tuple[np.ndarray, BatchInfo]:
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ rendering support
+    def set_render_policy(self, mean: np.ndarray, cov: np.ndarray) -> None:
+        """Tell the renderer which Gaussian policy to draw (trainers call this; optional)."""
+        self._render_policy = (np.asarray(mean, dtype=np.float64), np.asarray(cov, dtype=np.float64))
+
+    def render_policy(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The policy set by :meth:`set_render_policy`, else the Gaussian of the last batch, else None."""
+        policy = getattr(self, "_render_policy", None)
+        if policy is not None:
+            return policy
+        if self._last_batch is not None and len(self._last_batch) > 1:
+            return self._last_batch.mean(axis=0), np.cov(self._last_batch, rowvar=False).reshape(
+                self.param_dim, self.param_dim
+            )
+        return None
+
+
+def _scalar_or_array(value: Any) -> Any:
+    """Unwrap 0-d numpy values to Python scalars so ``step`` infos look like ordinary Gymnasium infos."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return value.item()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

@@ -1,0 +1,77 @@
+"""Clustering (Algorithm 1): determinism, order independence, and that it finds the bad region."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dreps_gym import Gaussian, cluster_samples
+from dreps_gym.clustering import kmeans, low_reward_value, transformed_value, two_means_upper
+
+
+def test_same_input_same_clusters_and_independent_of_sample_order(batch, policy) -> None:
+    thetas, rewards = batch
+    first = cluster_samples(thetas, rewards, policy, 6, 4, 1)
+    second = cluster_samples(thetas, rewards, policy, 6, 4, 1)
+    order = np.random.default_rng(7).permutation(len(rewards))
+    permuted = cluster_samples(thetas[order], rewards[order], policy, 6, 4, 1)
+    for a, b, c in zip(
+        [*first[0], *first[1]], [*second[0], *second[1]], [*permuted[0], *permuted[1]], strict=True
+    ):
+        np.testing.assert_array_equal(a.mean, b.mean)
+        np.testing.assert_array_equal(a.cov, b.cov)
+        np.testing.assert_allclose(a.mean, c.mean, atol=1e-12)
+
+
+def test_low_clusters_sit_in_the_bad_middle_and_high_clusters_near_an_optimum(batch, policy) -> None:
+    thetas, rewards = batch
+    low, high = cluster_samples(thetas, rewards, policy, 6, 4, 1)
+    assert 1 <= len(low) <= 4 and len(high) == 1
+    assert max(g.mean_reward for g in low) < min(g.mean_reward for g in high)
+    assert low[0].mean_reward < np.median(rewards) < high[0].mean_reward
+    for cluster in [*low, *high]:
+        assert np.linalg.eigvalsh(cluster.cov)[0] > 0
+        assert cluster.members.size >= 2
+
+
+def test_fixed_selection_keeps_the_requested_count(batch, policy) -> None:
+    thetas, rewards = batch
+    low, high = cluster_samples(thetas, rewards, policy, 6, 3, 0, selection="fixed")
+    assert len(low) == 3 and high == []
+    means = [g.mean_reward for g in low]
+    assert means == sorted(means)  # worst first
+
+
+def test_reward_transforms() -> None:
+    rewards = np.array([-30.0, -20.0, -10.0])
+    low = low_reward_value(rewards, 0.1)
+    assert low[0] == pytest.approx(10.0) and low[2] == pytest.approx(1 / 1.1)
+    f = transformed_value(rewards, np.eye(2), rho=5.0)
+    np.testing.assert_allclose(f, 5.0 * np.sqrt(2) * np.array([0, 0.5, 1.0]))
+    np.testing.assert_array_equal(transformed_value(np.ones(3), np.eye(2), 5.0), np.zeros(3))
+
+
+def test_kmeans_separates_obvious_groups_and_two_means_splits_values() -> None:
+    points = np.concatenate([np.zeros((5, 2)), np.full((5, 2), 10.0), np.array([[0.0, 10.0]] * 5)])
+    labels = kmeans(points + 0.01 * np.arange(15)[:, None], 3)
+    assert len(set(labels.tolist())) == 3
+    assert all(len(set(labels[i : i + 5].tolist())) == 1 for i in (0, 5, 10))
+    assert sorted(two_means_upper(np.array([0.1, 5.0, 0.2, 4.8])).tolist()) == [1, 3]
+
+
+def test_flat_rewards_and_tiny_batches_do_not_break_clustering() -> None:
+    policy = Gaussian(np.zeros(3), np.eye(3))
+    thetas = np.random.default_rng(0).normal(size=(4, 3))
+    low, high = cluster_samples(thetas, np.zeros(4), policy, 6, 4, 1)
+    for cluster in [*low, *high]:
+        assert np.all(np.isfinite(cluster.cov))
+
+
+def test_bad_arguments(batch, policy) -> None:
+    thetas, rewards = batch
+    with pytest.raises(ValueError, match="n_clusters"):
+        cluster_samples(thetas, rewards, policy, 0, 1, 1)
+    with pytest.raises(ValueError, match="selection"):
+        cluster_samples(thetas, rewards, policy, 3, 1, 1, selection="random")
+    with pytest.raises(ValueError, match="rewards contain NaN"):
+        cluster_samples(thetas, np.full(len(rewards), np.nan), policy, 3, 1, 1)

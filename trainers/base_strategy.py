@@ -1,0 +1,76 @@
+"""The ask/tell strategy interface (pycma's shape), independent of environments and of torch.
+
+A strategy proposes parameter vectors (``ask``) and learns from their rewards (``tell``); it never sees an
+environment. The trainer owns rollouts, logging, callbacks and persistence, so anything with this
+interface (REPS, DREPS, CMA-ES, a user's own) plugs into the same trainer.
+
+Writing your own strategy: subclass :class:`Strategy`, implement ``ask``, ``tell``, ``mean``, ``cov`` and,
+if it has state beyond the Gaussian and the random generator, extend ``get_state``/``set_state`` so that
+``save``/``load`` resume it exactly.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Any
+
+import numpy as np
+
+from dreps_gym import Gaussian
+
+#: What ``get_state`` returns: JSON-serialisable data, and named numpy arrays.
+StrategyState = tuple[dict[str, Any], dict[str, np.ndarray]]
+
+
+class Strategy(abc.ABC):
+    """Base class of every strategy: a search distribution plus an ask/tell loop. Rewards are maximised."""
+
+    #: Registry name (``make_strategy(name, ...)``), also stored in save files.
+    name: str = "strategy"
+
+    def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None) -> None:
+        self._policy = Gaussian(mean, cov)
+        self._rng = np.random.default_rng(seed)
+        self.n_updates = 0
+
+    # ------------------------------------------------------------------ the search distribution
+    @property
+    def policy(self) -> Gaussian:
+        """The current search distribution."""
+        return self._policy
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self.policy.mean
+
+    @property
+    def cov(self) -> np.ndarray:
+        return self.policy.cov
+
+    @property
+    def dim(self) -> int:
+        return self.policy.dim
+
+    # ------------------------------------------------------------------ ask / tell
+    def ask(self, n: int) -> np.ndarray:
+        """Draw ``n`` parameter vectors, shape ``(n, D)``, from the current policy."""
+        if not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n must be a positive integer, got {n!r}")
+        return self.policy.sample(int(n), self._rng)
+
+    @abc.abstractmethod
+    def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
+        """Update the policy from evaluated parameters and their rewards; return an info dict."""
+
+    # ------------------------------------------------------------------ persistence
+    def get_state(self) -> StrategyState:
+        """Everything needed to resume this strategy bit for bit (see :meth:`set_state`)."""
+        data = {"name": self.name, "n_updates": self.n_updates, "rng": self._rng.bit_generator.state}
+        arrays = {"mean": self.policy.mean, "cov": self.policy.cov}
+        return data, arrays
+
+    def set_state(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        """Restore what :meth:`get_state` returned."""
+        self._policy = Gaussian(arrays["mean"], arrays["cov"])
+        self._rng.bit_generator.state = data["rng"]
+        self.n_updates = int(data["n_updates"])
