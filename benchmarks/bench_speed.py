@@ -7,6 +7,12 @@ N = 50, D = 20, and batched Multimodal2D evaluation. Targets (issue 2): DREPS â‰
 
 from __future__ import annotations
 
+import os
+
+# Matrices here are 20 Ã— 20: BLAS threads only add contention, so measure single-threaded.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 import time
 from collections.abc import Callable
 

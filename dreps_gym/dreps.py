@@ -45,7 +45,7 @@ CURVATURE_MARGIN = 0.9
 #: Default KL-guard tolerance: an update passes when KL(new ‖ old) ≤ ε · (1 + KL_TOLERANCE).
 KL_TOLERANCE = 0.1
 MAX_BACKTRACKS = 4
-_INTERPOLATION_STEPS = 40
+_INTERPOLATION_STEPS = 20
 
 
 @dataclass(frozen=True)
