@@ -1,0 +1,22 @@
+# The paper's WAM bottle task with the crossing penalty (Colomé & Torras 2017, Sec. III-B, eq. 14):
+#   R = -2 N_down - 0.15 L[m] - 4 I_not_crossed.
+# 20 DMP weights (10 Gaussians for each of x and y), theta = 0 is the straight line that knocks both
+# bottles (R ≈ -8.1). N = 50 rollouts per update, 100 updates, 50 experiments, same algorithm
+# parameters as the 2-D task (epsilon = 0.5, xi = 5, chi = 2 epsilon). Success: the policy mean crosses
+# between the bottles without knocking any, i.e. R > -1 (the blue solutions of Fig. 10).
+# The kinematic backend makes the 50 x 50 x 5000 rollouts cheap; use backend: pybullet for physics.
+#   python -m dreps_gym train configs/bottles.yaml --strategy dreps --seed 0
+name: bottles
+description: "Paper Sec. III-B, eq. (14): WAM bottle avoidance with the crossing penalty, REPS vs nDREPS vs DREPS"
+env: {id: dreps_gym/WamBottles-v0, kwargs: {backend: kinematic, reward: paper14}}
+n_rollouts: 50
+updates: 100          # total_timesteps = n_rollouts * updates
+init_std: 1.0         # initial policy N(0, init_std^2 I)
+seeds: 50
+threshold: -1.0       # success threshold on the reward of the policy mean
+strategies:
+  reps:   {epsilon: 0.5, n_reuse: 200}
+  # nDREPS: 3 repulsive clusters, no attractor
+  ndreps: {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 3, n_high: 0}
+  # DREPS: up to 4 repulsive clusters (chosen by the 2-means), 1 attractive
+  dreps:  {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}

@@ -1,0 +1,18 @@
+# The paper's WAM bottle task without the crossing penalty (Colomé & Torras 2017, Sec. III-B, eq. 13):
+#   R = -2 N_down - 0.15 L[m].
+# With this reward the best solutions go around both bottles on one side (the two left-most cases of
+# Fig. 10), which is why the paper moved to eq. (14). Success: no bottle knocked, i.e. R > -1.
+# N = 50 rollouts per update, 100 updates, 50 experiments, same algorithm parameters as the 2-D task.
+#   python -m dreps_gym train configs/bottles13.yaml --strategy dreps --seed 0
+name: bottles13
+description: "Paper Sec. III-B, eq. (13): WAM bottle avoidance, bottles and length only (Fig. 9)"
+env: {id: dreps_gym/WamBottles-v0, kwargs: {backend: kinematic, reward: paper13}}
+n_rollouts: 50
+updates: 100          # total_timesteps = n_rollouts * updates
+init_std: 1.0         # initial policy N(0, init_std^2 I)
+seeds: 50
+threshold: -1.0       # success threshold on the reward of the policy mean
+strategies:
+  reps:   {epsilon: 0.5, n_reuse: 200}
+  ndreps: {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 3, n_high: 0}
+  dreps:  {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
