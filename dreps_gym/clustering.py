@@ -55,27 +55,27 @@ def low_reward_value(rewards: np.ndarray, tau: float) -> np.ndarray:
     return 1.0 / (normalised + tau)
 
 
+def _squared_error(points: np.ndarray) -> float:
+    centred = points - points.sum(axis=0) / len(points)
+    return float(np.einsum("ij,ij->", centred, centred))
+
+
 def var_part_centres(features: np.ndarray, n_clusters: int) -> np.ndarray:
     """Deterministic k-means initialisation by variance partitioning; may return fewer centres."""
     groups = [np.arange(features.shape[0])]
-    splittable = [True]
-    while len(groups) < n_clusters and any(splittable):
-        errors = [
-            float(((features[g] - features[g].mean(axis=0)) ** 2).sum()) if ok else -1.0
-            for g, ok in zip(groups, splittable, strict=True)
-        ]
+    errors = [_squared_error(features)]
+    while len(groups) < n_clusters and max(errors) > 0.0:
         index = int(np.argmax(errors))
         group = groups[index]
         points = features[group]
         axis = int(np.argmax(points.var(axis=0)))
         left = points[:, axis] <= points[:, axis].mean()
         if left.all() or not left.any():
-            splittable[index] = False
+            errors[index] = 0.0  # identical along every axis that matters: cannot be split
             continue
-        groups[index] = group[left]
+        groups[index], errors[index] = group[left], _squared_error(points[left])
         groups.append(group[~left])
-        splittable[index] = True
-        splittable.append(True)
+        errors.append(_squared_error(points[~left]))
     return np.stack([features[g].mean(axis=0) for g in groups])
 
 

@@ -23,11 +23,11 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from scipy.linalg import solve_triangular
 from scipy.optimize import minimize
-from scipy.special import logsumexp, softmax
 
+from dreps_gym.active_set import minimize_active_set
 from dreps_gym.gaussian import Gaussian
+from dreps_gym.numerics import logsumexp, softmax, solve_lower
 from dreps_gym.reps import normalise_rewards, reps_weights, solve_normalised_eta
 from dreps_gym.validation import check_log_ratio, check_non_negative, check_positive, check_samples
 
@@ -45,7 +45,7 @@ CURVATURE_MARGIN = 0.9
 #: Default KL-guard tolerance: an update passes when KL(new ‖ old) ≤ ε · (1 + KL_TOLERANCE).
 KL_TOLERANCE = 0.1
 MAX_BACKTRACKS = 4
-_INTERPOLATION_STEPS = 20
+_INTERPOLATION_STEPS = 100
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ class _Dual:
     linear: np.ndarray  # b
     rewards: np.ndarray
     log_sampling: np.ndarray
-    whitened_precisions: np.ndarray  # A_i, (L + H, D, D), for the normalisability constraint
+    curvature_row: np.ndarray  # k with k·c ≥ 0 ⇒ π normalisable (see curvature_row())
 
     def __call__(self, multipliers: np.ndarray) -> tuple[float, np.ndarray]:
         temperature = float(self.signs @ multipliers)
@@ -73,21 +73,14 @@ class _Dual:
         )
         return value, gradient
 
-    def curvature(self, multipliers: np.ndarray) -> tuple[float, np.ndarray]:
-        """``λ_min(M̃(c)) − κΛ(c)`` and its gradient: ≥ 0 keeps π normalisable (see :data:`CURVATURE_MARGIN`).
-
-        ``M̃(c) = η I + Σ_i σ_i c_i A_i`` is the precision of π's Gaussian part times Λ, whitened by q
-        (``A_i = Lᵀ Σ_i⁻¹ L``, ``Σ_q = L Lᵀ``); the rewards add at most a linear tilt on these tasks.
-        """
-        cluster_signs = self.signs[1:]
-        matrix = multipliers[0] * np.eye(self.whitened_precisions.shape[1]) + np.tensordot(
-            cluster_signs * multipliers[1:], self.whitened_precisions, axes=1
-        )
-        eigvals, eigvecs = np.linalg.eigh(matrix)
-        lowest = eigvecs[:, 0]
-        directional = np.einsum("i,kij,j->k", lowest, self.whitened_precisions, lowest)
-        gradient = np.concatenate([[1.0], cluster_signs * directional]) - CURVATURE_MARGIN * self.signs
-        return float(eigvals[0]) - CURVATURE_MARGIN * float(self.signs @ multipliers), gradient
+    def hessian(self, multipliers: np.ndarray) -> np.ndarray:
+        """∇²h = J_cᵀ diag(d) J_c / Λ with ``J = M − (A/Λ) σᵀ`` and ``J_c`` its d-weighted centring (PSD)."""
+        temperature = float(self.signs @ multipliers)
+        scaled = (self.features @ multipliers + self.rewards) / temperature
+        weights = softmax(scaled - self.log_sampling)
+        jacobian = self.features - np.outer(scaled, self.signs)
+        centred = jacobian - weights @ jacobian
+        return (centred * weights[:, None]).T @ centred / temperature
 
     def weights(self, multipliers: np.ndarray) -> np.ndarray:
         temperature = float(self.signs @ multipliers)
@@ -103,30 +96,44 @@ def _build_dual(
     epsilon: float,
     xi: float,
     chi: float,
-    whitened_precisions: np.ndarray | None = None,
+    curvature: np.ndarray | None = None,
 ) -> _Dual:
     n_low, n_high = log_low.shape[1], log_high.shape[1]
-    if whitened_precisions is None:
-        whitened_precisions = np.zeros((n_low + n_high, 1, 1))
+    if curvature is None:
+        curvature = np.concatenate([[1.0 - CURVATURE_MARGIN], np.zeros(n_low + n_high)])
     return _Dual(
         features=np.column_stack([log_q, -log_low, log_high]),
         signs=np.concatenate([[1.0], -np.ones(n_low), np.ones(n_high)]),
         linear=np.concatenate([[epsilon], -xi * np.ones(n_low), chi * np.ones(n_high)]),
         rewards=rewards,
         log_sampling=log_p,
-        whitened_precisions=whitened_precisions,
+        curvature_row=curvature,
     )
 
 
 def whitened_precisions(policy: Gaussian, clusters: Sequence[Gaussian]) -> np.ndarray:
     """``A_i = Lᵀ Σ_i⁻¹ L`` per cluster (L the policy's Cholesky factor): its precision in q's frame."""
-    if not clusters:
-        return np.zeros((0, policy.dim, policy.dim))
     stacked = []
     for cluster in clusters:
-        half = solve_triangular(cluster.chol, policy.chol, lower=True, check_finite=False)
+        half = solve_lower(cluster.chol, policy.chol)
         stacked.append(half.T @ half)
-    return np.stack(stacked)
+    return np.stack(stacked) if stacked else np.zeros((0, policy.dim, policy.dim))
+
+
+def curvature_row(policy: Gaussian, low: Sequence[Gaussian], high: Sequence[Gaussian]) -> np.ndarray:
+    """Row k of the linear constraint ``k·c ≥ 0`` that keeps π normalisable with margin κ.
+
+    π's Gaussian part has whitened precision ``M̃(c)/Λ`` with ``M̃ = ηI − Σ ν_i A_i + Σ ω_i A_i``. The
+    requirement ``λ_min(M̃) ≥ κΛ`` is implied (Weyl's inequality) by
+    ``η(1 − κ) − Σ ν_i (λ_max(A_i) − κ) + Σ ω_i (λ_min(A_i) − κ) ≥ 0``: linear, so the dual keeps
+    linear constraints only, at the price of being conservative when several clusters point different ways.
+    """
+    extremes = [np.linalg.eigvalsh(a)[[0, -1]] for a in whitened_precisions(policy, [*low, *high])]
+    sharpest = np.array([e[1] for e in extremes[: len(low)]])
+    flattest = np.array([e[0] for e in extremes[len(low) :]])
+    return np.concatenate(
+        [[1.0 - CURVATURE_MARGIN], -(sharpest - CURVATURE_MARGIN), flattest - CURVATURE_MARGIN]
+    )
 
 
 def dreps_dual(
@@ -230,7 +237,7 @@ def dreps_weights(
         epsilon,
         xi,
         chi,
-        whitened_precisions(policy, [*low, *high]),
+        curvature_row(policy, low, high),
     )
     multipliers, success, message = _solve(dual, scaled, epsilon, log_q - log_p, nu_floor, len(high))
     if multipliers is None:
@@ -256,49 +263,74 @@ def _solve(
     nu_floor: np.ndarray,
     n_high: int,
 ) -> tuple[np.ndarray | None, bool, str]:
-    """Minimise the normalised dual with SLSQP under the bounds and Λ ≥ LAMBDA_MIN.
+    """Minimise the normalised dual under the bounds, Λ ≥ LAMBDA_MIN and the curvature row.
+
+    Active-set Newton (:mod:`dreps_gym.active_set`) first; SLSQP if it does not converge.
 
     Starts from REPS' temperature (shifted so that Λ equals it), ν at its floor and ω at zero.
     Returns ``(None, False, reason)`` when no finite point comes out.
     """
     eta_reps = solve_normalised_eta(scaled, epsilon, log_ratio)
     eta_reps = 1.0 if not np.isfinite(eta_reps) else min(eta_reps, MULTIPLIER_MAX / 2)
-    n_low = nu_floor.size
-    sharpest = np.array([np.linalg.eigvalsh(a)[-1] for a in dual.whitened_precisions[:n_low]])
-    curvature_eta = float(nu_floor @ np.maximum(sharpest - CURVATURE_MARGIN, 0.0)) / (1.0 - CURVATURE_MARGIN)
+    # Smallest η meeting the curvature row with ν at its floor and ω = 0 (the row's η coefficient is 1 − κ).
+    curvature_eta = -float(dual.curvature_row[1 : 1 + nu_floor.size] @ nu_floor) / dual.curvature_row[0]
     start_eta = max(eta_reps + nu_floor.sum(), 1.01 * curvature_eta + LAMBDA_MIN)
     start = np.concatenate([[start_eta], nu_floor, np.zeros(n_high)])
     bounds = [(ETA_MIN, MULTIPLIER_MAX)] + [(lo, max(lo, MULTIPLIER_MAX)) for lo in nu_floor]
     bounds += [(0.0, MULTIPLIER_MAX)] * n_high
+    rows, offsets = _constraint_rows(dual, bounds)
+    point, success, message = minimize_active_set(dual, dual.hessian, start, rows, offsets)
+    if not success:  # a robust general-purpose solver as the second opinion
+        try:
+            point, success, message = _solve_slsqp(dual, start, bounds)
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as err:
+            return None, False, f"solver raised {type(err).__name__}: {err}"
+    return _checked_solution(dual, point, bounds, success, message)
+
+
+def _constraint_rows(dual: _Dual, bounds: list[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """All constraints as ``rows @ c ≥ offsets``: lower and upper bounds, Λ ≥ δ, the curvature row."""
+    size = len(bounds)
+    rows = np.vstack([np.eye(size), -np.eye(size), dual.signs, dual.curvature_row])
+    offsets = np.concatenate([[b[0] for b in bounds], [-b[1] for b in bounds], [LAMBDA_MIN, 0.0]])
+    return rows, offsets
+
+
+def _solve_slsqp(
+    dual: _Dual, start: np.ndarray, bounds: list[tuple[float, float]]
+) -> tuple[np.ndarray, bool, str]:
     constraints = [
         {"type": "ineq", "fun": lambda c: float(dual.signs @ c) - LAMBDA_MIN, "jac": lambda c: dual.signs},
-        {"type": "ineq", "fun": lambda c: dual.curvature(c)[0], "jac": lambda c: dual.curvature(c)[1]},
+        {"type": "ineq", "fun": lambda c: float(dual.curvature_row @ c), "jac": lambda c: dual.curvature_row},
     ]
-    try:
-        result = minimize(
-            dual,
-            start,
-            jac=True,
-            method="SLSQP",
-            bounds=bounds,
-            constraints=constraints,
-            options={"maxiter": 200, "ftol": 1e-12},
-        )
-    except (ValueError, FloatingPointError, np.linalg.LinAlgError) as err:
-        return None, False, f"solver raised {type(err).__name__}: {err}"
-    point = np.asarray(result.x, dtype=np.float64)
+    result = minimize(
+        dual,
+        start,
+        jac=True,
+        method="SLSQP",
+        bounds=bounds,
+        constraints=constraints,
+        options={"maxiter": 200, "ftol": 1e-12},
+    )
+    return np.asarray(result.x, dtype=np.float64), bool(result.success), str(result.message)
+
+
+def _checked_solution(
+    dual: _Dual, point: np.ndarray, bounds: list[tuple[float, float]], success: bool, message: str
+) -> tuple[np.ndarray | None, bool, str]:
+    """Reject non-finite points and flag multipliers stuck on their box (infeasible sampled constraints)."""
     if not np.all(np.isfinite(point)) or not float(dual.signs @ point) > 0.0:
-        return None, False, f"solver returned a non-finite point ({result.message})"
+        return None, False, f"solver returned a non-finite point ({message})"
     point = np.clip(point, [b[0] for b in bounds], [b[1] for b in bounds])
     if not np.isfinite(dual(point)[0]):
-        return None, False, f"dual is not finite at the solution ({result.message})"
+        return None, False, f"dual is not finite at the solution ({message})"
     if np.any(point >= 0.99 * MULTIPLIER_MAX):
         return (
             point,
             False,
             "infeasible: the multipliers reached their bound (the sampled constraints cannot hold)",
         )
-    return point, bool(result.success), str(result.message)
+    return point, success, message
 
 
 # ---------------------------------------------------------------------------------------------- update
@@ -313,14 +345,32 @@ def _fit(thetas: np.ndarray, weights: np.ndarray, policy: Gaussian) -> Gaussian:
 
 
 def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple[Gaussian, float]:
-    """The largest step t ∈ [0, 1] from old toward new (bisection) with KL(step ‖ old) ≤ bound."""
-    feasible, infeasible = 0.0, 1.0
-    for _ in range(_INTERPOLATION_STEPS):
-        middle = 0.5 * (feasible + infeasible)
-        if old.interpolate(new, middle).kl(old) <= bound:
-            feasible = middle
-        else:
-            infeasible = middle
+    """The largest step t ∈ [0, 1] from old toward new with KL(step ‖ old) ≤ bound.
+
+    Whitened by the old policy, the step is N(t δ, I + t B) with δ = L⁻¹Δμ and B = L⁻¹ΔΣ L⁻ᵀ, so with
+    β the eigenvalues of B, ``KL(t) = ½ (t Σβ + t²|δ|² − Σ log(1 + tβ))``: convex with KL(0) = 0, hence
+    increasing, and Newton's method on this scalar formula, started at t = 1, finds the step exactly
+    without forming any Gaussian.
+    """
+    whiten = old.chol
+    delta = solve_lower(whiten, new.mean - old.mean)
+    half = solve_lower(whiten, new.cov - old.cov)
+    betas = np.linalg.eigvalsh(solve_lower(whiten, half.T))
+    shift = float(delta @ delta)
+
+    def kl_and_slope(step: float) -> tuple[float, float]:
+        ratio = step * betas
+        value = 0.5 * (ratio.sum() + step**2 * shift - float(np.log1p(ratio).sum()))
+        return value, 0.5 * (betas.sum() + 2.0 * step * shift - float((betas / (1.0 + ratio)).sum()))
+
+    feasible = 1.0
+    for _ in range(_INTERPOLATION_STEPS):  # Newton from the right: monotone for a convex increasing KL(t)
+        value, slope = kl_and_slope(feasible)
+        if value <= bound * (1.0 + 1e-9):
+            break
+        feasible = max(feasible - (value - bound) / slope, 0.0) if slope > 0.0 else 0.0
+    else:
+        feasible = 0.0
     return (old.interpolate(new, feasible) if feasible > 0.0 else old), feasible
 
 
@@ -379,19 +429,20 @@ def update_policy(
         return _fit(thetas, weights, policy), weights, info
 
     scales = [0.5**k for k in range(1, max_backtracks + 1)] if low else []
-    ladder = [("none", 1.0, low)] + [("backtrack", s, low) for s in scales]
+    ladder = [("none", 1.0, low, high)] + [("backtrack", s, low, high) for s in scales]
     if low:
-        ladder.append(("attractors-only", 1.0, []))
+        ladder.append(("attractors-only", 1.0, [], high))
     if high:
-        ladder.append(("reps", 1.0, []))
-    for guard, scale, repulsors in ladder:
-        attractors = [] if guard == "reps" else high
+        ladder.append(("reps", 1.0, [], []))
+    for index, (guard, scale, repulsors, attractors) in enumerate(ladder):
         candidate, weights, info = attempt(scale, repulsors, attractors)
         kl = candidate.kl(policy)
         if info["success"] and kl <= bound:
             return candidate, _report(
                 info, weights, candidate, kl, kl, guard, scale, 1.0, repulsors, attractors
             )
+        if index == 0 and info["success"] and len(ladder) > 1 and _sample_limited(attempt, policy, bound):
+            break  # even plain REPS' fit exceeds the bound: weaker clusters cannot help, interpolate
     kl_fit = candidate.kl(policy)
     new_policy, step = _interpolate_into_bound(policy, candidate, epsilon)
     guard = "interpolate" if step > 0.0 else "keep"
@@ -399,6 +450,16 @@ def update_policy(
         info, weights, new_policy, new_policy.kl(policy), kl_fit, guard, scale, step, repulsors, attractors
     )
     return new_policy, report
+
+
+def _sample_limited(attempt, policy: Gaussian, bound: float) -> bool:
+    """True when the WMLE of plain REPS' weights already breaks the KL bound.
+
+    That happens when there are too few samples for the dimension (the fitted covariance alone is far
+    from the old one): then the excess is not the clusters' doing and the backtracking ladder is skipped.
+    """
+    candidate, _, _ = attempt(1.0, [], [])
+    return candidate.kl(policy) > bound
 
 
 def _report(

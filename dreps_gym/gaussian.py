@@ -8,8 +8,8 @@ a covariance itself.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solve_triangular
 
+from dreps_gym.numerics import solve_lower
 from dreps_gym.validation import as_matrix, as_vector, check_weights
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
@@ -25,7 +25,7 @@ class Gaussian:
     def __init__(self, mean: np.ndarray, cov: np.ndarray) -> None:
         mean_arr = as_vector(mean, "mean")
         cov_arr = as_matrix(cov, "cov", mean_arr.size)
-        if not np.allclose(cov_arr, cov_arr.T, rtol=1e-8, atol=1e-12 * np.abs(cov_arr).max(initial=0.0)):
+        if np.abs(cov_arr - cov_arr.T).max() > 1e-8 * np.abs(cov_arr).max():
             raise ValueError("cov must be symmetric")
         cov_arr = 0.5 * (cov_arr + cov_arr.T)
         try:
@@ -66,7 +66,7 @@ class Gaussian:
     def mahalanobis_sq(self, X: np.ndarray) -> np.ndarray:
         """Squared Mahalanobis distances of the rows of ``X`` (shape ``(n, D)``) to the mean."""
         centred = np.atleast_2d(X) - self.mean
-        white = solve_triangular(self._chol, centred.T, lower=True, check_finite=False)
+        white = solve_lower(self._chol, centred.T)
         return np.einsum("ij,ij->j", white, white)
 
     def logpdf(self, X: np.ndarray) -> np.ndarray | float:
@@ -83,7 +83,7 @@ class Gaussian:
         """KL(self ‖ other), in closed form."""
         if other.dim != self.dim:
             raise ValueError(f"other has dimension {other.dim}, expected {self.dim}")
-        whitened_chol = solve_triangular(other._chol, self._chol, lower=True, check_finite=False)
+        whitened_chol = solve_lower(other._chol, self._chol)
         trace_term = float(np.sum(whitened_chol**2))
         mahalanobis = float(other.mahalanobis_sq(self.mean[None, :])[0])
         value = 0.5 * (trace_term + mahalanobis - self.dim + other._log_det - self._log_det)

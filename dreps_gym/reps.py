@@ -8,8 +8,8 @@ makes it indifferent to rewards of 1e-8 or 1e8 scale and keeps every exponent �
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import logsumexp, softmax
 
+from dreps_gym.numerics import logsumexp, softmax
 from dreps_gym.validation import check_log_ratio, check_positive, check_samples
 
 #: Bracket of the normalised temperature η̂ = η / reward range searched by the solver.

@@ -50,28 +50,18 @@ def test_dual_gradient_matches_finite_differences(batch, policy, point) -> None:
     np.testing.assert_allclose(gradient, numeric, rtol=1e-5, atol=1e-6)
 
 
-def test_curvature_constraint_gradient_matches_finite_differences(batch, policy) -> None:
+def test_linear_curvature_row_is_a_lower_bound_on_the_exact_margin(batch, policy) -> None:
     thetas, rewards = batch
     low, high = cluster_samples(thetas, rewards, policy, n_clusters=6, n_low=2, n_high=1, selection="fixed")
-    dual = dreps_module._build_dual(
-        rewards,
-        policy.logpdf(thetas),
-        policy.logpdf(thetas),
-        np.column_stack([g.logpdf(thetas) for g in low]),
-        np.column_stack([g.logpdf(thetas) for g in high]),
-        0.5,
-        5.0,
-        1.0,
-        dreps_module.whitened_precisions(policy, [*low, *high]),
-    )
-    point = np.array([2.0, 0.1, 0.2, 0.3])
-    _, gradient = dual.curvature(point)
-    step = 1e-7
-    numeric = [
-        (dual.curvature(point + step * e)[0] - dual.curvature(point - step * e)[0]) / (2 * step)
-        for e in np.eye(4)
-    ]
-    np.testing.assert_allclose(gradient, numeric, rtol=1e-5, atol=1e-7)
+    row = dreps_module.curvature_row(policy, low, high)
+    precisions = dreps_module.whitened_precisions(policy, [*low, *high])
+    signs = np.array([-1.0, -1.0, 1.0])
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        point = rng.uniform(0.0, 2.0, size=4)
+        matrix = point[0] * np.eye(2) + np.tensordot(signs * point[1:], precisions, axes=1)
+        exact = np.linalg.eigvalsh(matrix)[0] - dreps_module.CURVATURE_MARGIN * (point[0] + signs @ point[1:])
+        assert row @ point <= exact + 1e-9
 
 
 def test_dual_reduces_to_reps_when_cluster_multipliers_vanish(batch, policy) -> None:
@@ -132,6 +122,7 @@ def test_a_failing_solver_falls_back_and_says_so(batch, policy, monkeypatch) -> 
         raise ValueError("simulated breakdown")
 
     monkeypatch.setattr(dreps_module, "minimize", broken)
+    monkeypatch.setattr(dreps_module, "minimize_active_set", lambda *a, **k: (a[2], False, "no convergence"))
     new_policy, info = update_policy(thetas, rewards, policy, low=low, high=high, nu_min=0.01)
     assert info["guard"] == "reps"
     assert np.all(np.isfinite(new_policy.mean)) and np.all(np.isfinite(new_policy.cov))
@@ -151,3 +142,44 @@ def test_bad_arguments_name_themselves(batch, policy) -> None:
         dreps_weights(thetas, rewards, policy, [], [], 0.5, 5.0, 1.0, -1.0)
     with pytest.raises(ValueError, match="xi"):
         dreps_weights(thetas, rewards, policy, [], [], 0.5, -5.0, 1.0, 0.0)
+
+
+def _cluster_dual(batch, policy):
+    thetas, rewards = batch
+    low, high = cluster_samples(thetas, rewards, policy, n_clusters=6, n_low=2, n_high=1, selection="fixed")
+    scaled = (rewards - rewards.max()) / np.ptp(rewards)
+    dual = dreps_module._build_dual(
+        scaled,
+        policy.logpdf(thetas),
+        policy.logpdf(thetas),
+        np.column_stack([g.logpdf(thetas) for g in low]),
+        np.column_stack([g.logpdf(thetas) for g in high]),
+        0.5,
+        0.3,
+        3.0,
+        dreps_module.curvature_row(policy, low, high),
+    )
+    return dual, scaled
+
+
+def test_dual_hessian_matches_finite_differences_of_the_gradient(batch, policy) -> None:
+    dual, _ = _cluster_dual(batch, policy)
+    point = np.array([2.0, 0.05, 0.1, 0.3])
+    step = 1e-6
+    numeric = np.column_stack(
+        [(dual(point + step * e)[1] - dual(point - step * e)[1]) / (2 * step) for e in np.eye(4)]
+    )
+    np.testing.assert_allclose(dual.hessian(point), numeric, rtol=1e-5, atol=1e-7)
+    assert np.linalg.eigvalsh(dual.hessian(point))[0] >= -1e-12  # convex
+
+
+def test_active_set_newton_agrees_with_slsqp(batch, policy) -> None:
+    dual, scaled = _cluster_dual(batch, policy)
+    floor = np.array([0.01, 0.02])
+    newton, ok, _ = dreps_module._solve(dual, scaled, 0.5, np.zeros(scaled.size), floor, 1)
+    assert ok
+    bounds = [(dreps_module.ETA_MIN, 1e4), (0.01, 1e4), (0.02, 1e4), (0.0, 1e4)]
+    start = newton * 1.5 + 0.1
+    reference, _, _ = dreps_module._solve_slsqp(dual, start, bounds)
+    assert dual(newton)[0] <= dual(reference)[0] + 1e-9
+    np.testing.assert_allclose(newton, reference, rtol=1e-4, atol=1e-5)

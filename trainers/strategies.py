@@ -20,6 +20,7 @@ from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS
 from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
 from trainers.base_strategy import Strategy, StrategyState
+from trainers.cmaes import CMAES
 
 REUSE_WEIGHTINGS = ("mixture", "none")
 
@@ -229,14 +230,74 @@ class NDREPS(DREPS):
     defaults: ClassVar[dict[str, Any]] = {**DREPS.defaults, "n_low": 3, "n_high": 0}
 
 
-#: Registry of built-in strategies; ``"nreps"`` is the paper's other spelling of nDREPS.
-STRATEGIES: dict[str, type[Strategy]] = {"reps": REPS, "ndreps": NDREPS, "nreps": NDREPS, "dreps": DREPS}
+class RandomSearch(Strategy):
+    """Pure random search: always sample the initial distribution; the policy mean is the best θ so far.
+
+    The floor any learning strategy must beat on a budget: same sampling, no learning. The policy's
+    covariance stays the initial one.
+    """
+
+    name = "random"
+    defaults: ClassVar[dict[str, Any]] = {}
+
+    def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None, **params: Any) -> None:
+        super().__init__(mean, cov, seed)
+        if params:
+            raise ValueError(f"unknown parameter(s) for strategy 'random': {', '.join(sorted(params))}")
+        self.params: dict[str, Any] = {}
+        self._sampling = self.policy
+        self.best_reward = -np.inf
+
+    def ask(self, n: int) -> np.ndarray:
+        super().ask(n)  # validates n
+        return self._sampling.sample(int(n), self._rng)
+
+    def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
+        thetas, rewards = check_samples(thetas, rewards, self.dim)
+        old_policy = self.policy
+        best = int(np.argmax(rewards))
+        if rewards[best] > self.best_reward:
+            self.best_reward = float(rewards[best])
+            self._policy = Gaussian(thetas[best], self._sampling.cov)
+        self.n_updates += 1
+        return {
+            "kl": self.policy.kl(old_policy),
+            "entropy": self.policy.entropy(),
+            "guard": "none",
+            "reward_mean": float(rewards.mean()),
+            "reward_max": float(rewards.max()),
+        }
+
+    def get_state(self) -> StrategyState:
+        data, arrays = super().get_state()
+        data["best_reward"] = self.best_reward if np.isfinite(self.best_reward) else None
+        arrays.update(sampling_mean=self._sampling.mean, sampling_cov=self._sampling.cov)
+        return data, arrays
+
+    def set_state(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        super().set_state(data, arrays)
+        self._sampling = Gaussian(arrays["sampling_mean"], arrays["sampling_cov"])
+        best = data.get("best_reward")
+        self.best_reward = -np.inf if best is None else float(best)
+
+
+#: Registry of built-in strategies; ``"nreps"`` is the paper's other spelling of nDREPS. ``cmaes`` needs
+#: the ``cma`` package (the ``baselines`` extra), imported only when a CMA-ES strategy is built.
+STRATEGIES: dict[str, type[Strategy]] = {
+    "reps": REPS,
+    "ndreps": NDREPS,
+    "nreps": NDREPS,
+    "dreps": DREPS,
+    "cmaes": CMAES,
+    "random": RandomSearch,
+}
 
 
 def make_strategy(
     name: str, mean: np.ndarray, cov: np.ndarray, seed: int | None = None, **params: Any
 ) -> Strategy:
-    """Build a registered strategy by name (``"reps"``, ``"ndreps"``/``"nreps"``, ``"dreps"``, …)."""
+    """Build a registered strategy by name: ``"reps"``, ``"ndreps"``/``"nreps"``, ``"dreps"``, ``"cmaes"``,
+    ``"random"``."""
     key = str(name).lower()
     if key not in STRATEGIES:
         raise ValueError(f"unknown strategy name {name!r}; choose from {sorted(STRATEGIES)}")

@@ -1,0 +1,101 @@
+"""A primal active-set Newton method for small smooth convex problems under linear inequalities.
+
+The DREPS dual has at most a handful of multipliers, an analytic Hessian and only linear constraints
+(bounds, Λ ≥ δ, the curvature row). A general-purpose solver spends most of its time in overhead on a
+problem this size; Newton steps restricted to the working set converge in a few iterations, and the
+optimum usually has ν on its floor and ω at zero, which an active set captures exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+Objective = Callable[[np.ndarray], tuple[float, np.ndarray]]
+Hessian = Callable[[np.ndarray], np.ndarray]
+_ARMIJO = 1e-4
+_ACTIVE_TOL = 1e-12
+
+
+def _working_step(
+    hessian: np.ndarray, gradient: np.ndarray, rows: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Newton step Δ and multipliers λ of ``min ½ΔᵀHΔ + gᵀΔ s.t. rows·Δ = 0`` (KKT system)."""
+    n, k = gradient.size, rows.shape[0]
+    system = np.zeros((n + k, n + k))
+    system[:n, :n], system[:n, n:], system[n:, :n] = hessian, -rows.T, rows
+    rhs = np.concatenate([-gradient, np.zeros(k)])
+    try:
+        solution = np.linalg.solve(system, rhs)
+    except np.linalg.LinAlgError:
+        solution = np.linalg.lstsq(system, rhs, rcond=None)[0]
+    return solution[:n], solution[n:]
+
+
+def minimize_active_set(
+    objective: Objective,
+    hessian: Hessian,
+    start: np.ndarray,
+    rows: np.ndarray,
+    bounds: np.ndarray,
+    max_iter: int = 100,
+    tol: float = 1e-13,
+) -> tuple[np.ndarray, bool, str]:
+    """Minimise ``objective`` subject to ``rows @ x ≥ bounds`` from a feasible ``start``.
+
+    Returns ``(x, converged, message)``. ``objective`` returns value and gradient; ``hessian`` must be
+    positive semi-definite (a small ridge is added).
+    """
+    point = np.asarray(start, dtype=np.float64).copy()
+    if np.any(rows @ point < bounds - 1e-9 * (1.0 + np.abs(bounds))):
+        return point, False, "infeasible start"
+    working = list(np.flatnonzero(rows @ point - bounds <= _ACTIVE_TOL * (1.0 + np.abs(bounds))))
+    value, gradient = objective(point)
+    for _ in range(max_iter):
+        curvature = hessian(point)
+        ridge = 1e-12 * max(1.0, float(np.trace(curvature)))
+        step, multipliers = _working_step(curvature + ridge * np.eye(point.size), gradient, rows[working])
+        decrement = -float(gradient @ step)
+        if decrement <= tol * (1.0 + abs(value)):
+            if not working or multipliers.min() >= -1e-10:
+                return point, True, "converged"
+            working.pop(int(np.argmin(multipliers)))
+            continue
+        point, value, gradient, blocking = _line_search(
+            objective, point, value, gradient, step, rows, bounds, working
+        )
+        if blocking is not None:
+            working.append(blocking)
+    return point, False, "iteration limit reached"
+
+
+def _line_search(
+    objective: Objective,
+    point: np.ndarray,
+    value: float,
+    gradient: np.ndarray,
+    step: np.ndarray,
+    rows: np.ndarray,
+    bounds: np.ndarray,
+    working: list[int],
+) -> tuple[np.ndarray, float, np.ndarray, int | None]:
+    """Backtracking Armijo search along ``step``, capped at the first constraint it would cross."""
+    slack = rows @ point - bounds
+    rate = rows @ step
+    blocking_rows = rate < 0.0
+    blocking_rows[working] = False
+    inactive = np.flatnonzero(blocking_rows)
+    limits = -slack[inactive] / rate[inactive] if inactive.size else np.array([])
+    cap, blocking = 1.0, None
+    if limits.size and limits.min() < 1.0:
+        cap, blocking = max(float(limits.min()), 0.0), int(inactive[int(np.argmin(limits))])
+    length = cap
+    slope = float(gradient @ step)
+    for _ in range(60):
+        candidate = point + length * step
+        new_value, new_gradient = objective(candidate)
+        if np.isfinite(new_value) and new_value <= value + _ARMIJO * length * slope:
+            return candidate, new_value, new_gradient, blocking if length == cap else None
+        length *= 0.5
+    return point, value, gradient, None
