@@ -115,12 +115,18 @@ def two_means_upper(values: np.ndarray) -> np.ndarray:
 
 
 def _fit_cluster(
-    thetas: np.ndarray, rewards: np.ndarray, weights: np.ndarray, members: np.ndarray, policy: Gaussian
+    thetas: np.ndarray,
+    rewards: np.ndarray,
+    weights: np.ndarray,
+    members: np.ndarray,
+    policy: Gaussian,
+    shrinkage: float | None = None,
 ) -> ClusterGaussian:
     """WMLE of one cluster, its covariance shrunk toward the policy's by D/(n_eff + D).
 
     The shrinkage keeps a cluster with fewer effective members than dimensions well conditioned (never
-    singular) while leaving a large cluster essentially its own covariance.
+    singular) while leaving a large cluster essentially its own covariance. A fixed ``shrinkage`` in
+    [0, 1] overrides that rule (1: the cluster takes the policy's covariance, only its mean is its own).
     """
     member_weights = weights[members]
     if not member_weights.sum() > 0.0:
@@ -131,7 +137,7 @@ def _fit_cluster(
     centred = points - mean
     cov = (centred * member_weights[:, None]).T @ centred
     n_eff = 1.0 / float(member_weights @ member_weights)
-    shrink = policy.dim / (n_eff + policy.dim)
+    shrink = policy.dim / (n_eff + policy.dim) if shrinkage is None else shrinkage
     cov = (1.0 - shrink) * cov + shrink * policy.cov
     return ClusterGaussian(mean, cov, members, float(rewards[members].mean()))
 
@@ -145,6 +151,7 @@ def select_clusters(
     n_max: int,
     rho: float,
     selection: Selection,
+    shrinkage: float | None = None,
 ) -> list[ClusterGaussian]:
     """Cluster ``[θ − μ, f(values)]``; return up to ``n_max`` clusters with the largest mean f, best first."""
     if n_max == 0:
@@ -159,7 +166,7 @@ def select_clusters(
     candidates = [int(c) for c in candidates if sizes[c] >= MIN_MEMBERS]
     candidates.sort(key=lambda c: (-cluster_means[c], c))
     return [
-        _fit_cluster(thetas, rewards, transformed, np.flatnonzero(labels == c), policy)
+        _fit_cluster(thetas, rewards, transformed, np.flatnonzero(labels == c), policy, shrinkage)
         for c in candidates[:n_max]
     ]
 
@@ -174,12 +181,18 @@ def cluster_samples(
     rho: float | None = None,
     tau: float = 0.1,
     selection: Selection = "two-means",
+    low_shrinkage: float | None = 1.0,
 ) -> tuple[list[ClusterGaussian], list[ClusterGaussian]]:
     """Algorithm 1: the low-reward clusters (repulsors) and high-reward clusters (attractors).
 
     ``selection="two-means"`` keeps the clusters the 1-D 2-means puts in the better group, at most
     ``n_low``/``n_high`` of them; ``"fixed"`` always keeps the ``n_low``/``n_high`` best (the paper's
     "manually" chosen counts, e.g. nDREPS' three repulsive clusters). ``rho`` defaults to ``10/D``.
+
+    ``low_shrinkage`` (default 1) is how far the repulsive clusters' covariances are pulled toward the
+    policy's: at 1 a repulsor keeps only its mean, so g^{−ν/Λ} tilts π's exponent linearly away from it
+    (π keeps q's shape) instead of widening π, which a narrow repulsor does. ``None`` applies the
+    attractors' rule, D/(n_eff + D).
     """
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
     n_clusters = check_count(n_clusters, "n_clusters", 1)
@@ -188,8 +201,11 @@ def cluster_samples(
     tau = check_positive(tau, "tau")
     if selection not in ("two-means", "fixed"):
         raise ValueError(f"selection must be 'two-means' or 'fixed', got {selection!r}")
+    if low_shrinkage is not None and not 0.0 <= float(low_shrinkage) <= 1.0:
+        raise ValueError(f"low_shrinkage must be in [0, 1] or None, got {low_shrinkage!r}")
+    low_values = low_reward_value(rewards, tau)
     low = select_clusters(
-        thetas, rewards, low_reward_value(rewards, tau), policy, n_clusters, n_low, rho, selection
+        thetas, rewards, low_values, policy, n_clusters, n_low, rho, selection, low_shrinkage
     )
     high = select_clusters(thetas, rewards, rewards, policy, n_clusters, n_high, rho, selection)
     return low, high

@@ -75,3 +75,15 @@ def test_bad_arguments(batch, policy) -> None:
         cluster_samples(thetas, rewards, policy, 3, 1, 1, selection="random")
     with pytest.raises(ValueError, match="rewards contain NaN"):
         cluster_samples(thetas, np.full(len(rewards), np.nan), policy, 3, 1, 1)
+
+
+def test_repulsors_take_the_policy_covariance_by_default_attractors_their_own(batch, policy) -> None:
+    thetas, rewards = batch
+    low, high = cluster_samples(thetas, rewards, policy, 6, 4, 1)
+    for cluster in low:
+        np.testing.assert_allclose(cluster.cov, policy.cov)
+    assert not np.allclose(high[0].cov, policy.cov)
+    own_low, _ = cluster_samples(thetas, rewards, policy, 6, 4, 1, low_shrinkage=None)
+    assert not np.allclose(own_low[0].cov, policy.cov)
+    with pytest.raises(ValueError, match="low_shrinkage"):
+        cluster_samples(thetas, rewards, policy, 6, 4, 1, low_shrinkage=1.5)

@@ -149,7 +149,9 @@ class DREPS(REPS):
     ``nu_min`` (minimum total repulsion, in units of the batch's reward range), ``nu_split``
     ("paper" | "equal"), ``n_clusters`` (k-means clusters per clustering), ``n_low``/``n_high`` (caps on
     the repulsive/attractive clusters), ``selection`` ("two-means" | "fixed"), ``rho`` (eq. 4 weight,
-    None: 10/D), ``tau`` (low-reward transform offset), ``max_backtracks`` (KL-guard halvings).
+    None: 10/D), ``tau`` (low-reward transform offset), ``max_backtracks`` (KL-guard halvings),
+    ``low_shrinkage`` (repulsors' covariance pulled toward the policy's; 1: means only, see
+    :func:`dreps_gym.cluster_samples`).
     Defaults are the paper's 2-D DREPS: up to 4 repulsive clusters chosen by the 2-means, 1 attractive.
     """
 
@@ -167,6 +169,7 @@ class DREPS(REPS):
         "rho": None,
         "tau": 0.1,
         "max_backtracks": MAX_BACKTRACKS,
+        "low_shrinkage": 1.0,
     }
 
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
@@ -184,6 +187,8 @@ class DREPS(REPS):
         params["tau"] = check_positive(params["tau"], "tau")
         if params["selection"] not in ("two-means", "fixed"):
             raise ValueError(f"selection must be 'two-means' or 'fixed', got {params['selection']!r}")
+        if params["low_shrinkage"] is not None and not 0.0 <= float(params["low_shrinkage"]) <= 1.0:
+            raise ValueError(f"low_shrinkage must be in [0, 1] or None, got {params['low_shrinkage']!r}")
         if params["nu_split"] not in ("paper", "equal"):
             raise ValueError(f"nu_split must be 'paper' or 'equal', got {params['nu_split']!r}")
         return params
@@ -202,6 +207,7 @@ class DREPS(REPS):
             p["rho"],
             p["tau"],
             p["selection"],
+            p["low_shrinkage"],
         )
         new_policy, info = update_policy(
             thetas,
@@ -227,7 +233,7 @@ class NDREPS(DREPS):
     """nDREPS: DREPS with repulsive clusters only (the paper's 2-D variant: up to three, no attractor)."""
 
     name = "ndreps"
-    defaults: ClassVar[dict[str, Any]] = {**DREPS.defaults, "n_low": 3, "n_high": 0}
+    defaults: ClassVar[dict[str, Any]] = {**DREPS.defaults, "n_low": 3, "n_high": 0, "nu_min": 0.005}
 
 
 class RandomSearch(Strategy):
