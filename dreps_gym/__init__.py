@@ -1,7 +1,7 @@
 """dreps-gym: Dual REPS (DREPS) and REPS episodic policy search, numpy/scipy core.
 
 Importing this package registers the Gymnasium ids (``dreps_gym/Multimodal2D-v0``,
-``dreps_gym/WamBottles-v0``). The core never imports torch, SB3 or pybullet.
+``dreps_gym/WamBottles-v0``, ``dreps_gym/WamCircle-v0``). The core never imports torch, SB3 or pybullet.
 """
 
 from dreps_gym.clustering import cluster_samples

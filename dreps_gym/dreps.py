@@ -46,6 +46,8 @@ CURVATURE_MARGIN = 0.9
 KL_TOLERANCE = 0.1
 MAX_BACKTRACKS = 4
 _INTERPOLATION_STEPS = 100
+#: Largest share of the KL bound the mean may take when the guard interpolates (the covariance gets the rest).
+MEAN_SHARE = 0.3
 
 
 @dataclass(frozen=True)
@@ -345,33 +347,41 @@ def _fit(thetas: np.ndarray, weights: np.ndarray, policy: Gaussian) -> Gaussian:
 
 
 def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple[Gaussian, float]:
-    """The largest step t ∈ [0, 1] from old toward new with KL(step ‖ old) ≤ bound.
+    """Move from old toward new as far as KL(step ‖ old) ≤ bound allows; returns ``(step, t_cov)``.
 
-    Whitened by the old policy, the step is N(t δ, I + t B) with δ = L⁻¹Δμ and B = L⁻¹ΔΣ L⁻ᵀ, so with
-    β the eigenvalues of B, ``KL(t) = ½ (t Σβ + t²|δ|² − Σ log(1 + tβ))``: convex with KL(0) = 0, hence
-    increasing, and Newton's method on this scalar formula, started at t = 1, finds the step exactly
-    without forming any Gaussian.
+    Whitened by the old policy the candidate is N(δ, I + B) (δ = L⁻¹Δμ, B = L⁻¹ΔΣ L⁻ᵀ), and the KL of
+    N(t_μ δ, I + t_Σ B) from N(0, I) splits exactly into a mean part ``½ t_μ²|δ|²`` and a covariance part
+    ``½ Σ (t_Σ β − log(1 + t_Σ β))`` (β the eigenvalues of B). The two are stepped separately: the mean
+    takes up to :data:`MEAN_SHARE` of the bound (all of its step if that fits), the covariance what is
+    left. A noisy
+    covariance fit — few samples for many parameters — then cannot stall the mean, which a common step
+    would. Each part is monotone in its step; the covariance step is found by Newton's method from 1.
     """
     whiten = old.chol
     delta = solve_lower(whiten, new.mean - old.mean)
     half = solve_lower(whiten, new.cov - old.cov)
     betas = np.linalg.eigvalsh(solve_lower(whiten, half.T))
-    shift = float(delta @ delta)
+    mean_kl_full = 0.5 * float(delta @ delta)
+    mean_budget = MEAN_SHARE * bound
+    mean_step = 1.0 if mean_kl_full <= mean_budget else float(np.sqrt(mean_budget / mean_kl_full))
+    cov_budget = bound - mean_step**2 * mean_kl_full
 
-    def kl_and_slope(step: float) -> tuple[float, float]:
+    def cov_kl_and_slope(step: float) -> tuple[float, float]:
         ratio = step * betas
-        value = 0.5 * (ratio.sum() + step**2 * shift - float(np.log1p(ratio).sum()))
-        return value, 0.5 * (betas.sum() + 2.0 * step * shift - float((betas / (1.0 + ratio)).sum()))
+        value = 0.5 * float((ratio - np.log1p(ratio)).sum())
+        return value, 0.5 * float((betas - betas / (1.0 + ratio)).sum())
 
-    feasible = 1.0
-    for _ in range(_INTERPOLATION_STEPS):  # Newton from the right: monotone for a convex increasing KL(t)
-        value, slope = kl_and_slope(feasible)
-        if value <= bound * (1.0 + 1e-9):
+    cov_step = 1.0
+    for _ in range(_INTERPOLATION_STEPS):  # Newton from the right: monotone for a convex increasing KL
+        value, slope = cov_kl_and_slope(cov_step)
+        if value <= cov_budget * (1.0 + 1e-9):
             break
-        feasible = max(feasible - (value - bound) / slope, 0.0) if slope > 0.0 else 0.0
+        cov_step = max(cov_step - (value - cov_budget) / slope, 0.0) if slope > 0.0 else 0.0
     else:
-        feasible = 0.0
-    return (old.interpolate(new, feasible) if feasible > 0.0 else old), feasible
+        cov_step = 0.0
+    mean = old.mean + mean_step * (new.mean - old.mean)
+    cov = old.cov + cov_step * (new.cov - old.cov)
+    return Gaussian(mean, cov), cov_step
 
 
 def update_policy(
@@ -400,9 +410,9 @@ def update_policy(
     - ``"backtrack"``: ν_min and ξ scaled by ½, ¼, … (at most ``max_backtracks`` times) fit;
     - ``"attractors-only"``: the repulsive clusters dropped (ν = 0 for this update), as the paper does;
     - ``"reps"``: the attractors dropped too (plain REPS weights, whose dual cannot fail);
-    - ``"interpolate"``: the last candidate moved toward the old policy until the KL bound holds (a step
-      that always exists, since KL → 0 as the step shrinks); ``info["interpolation"]`` is the step;
-    - ``"keep"``: not even a tiny step fits numerically; the old policy is kept.
+    - ``"interpolate"``: the last candidate moved toward the old policy until the KL bound holds, the
+      mean and the covariance by separate steps (see :func:`_interpolate_into_bound`), a move that always
+      exists; ``info["interpolation"]`` is the covariance's step.
     """
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
     epsilon = check_positive(epsilon, "epsilon")
@@ -445,7 +455,7 @@ def update_policy(
             break  # even plain REPS' fit exceeds the bound: weaker clusters cannot help, interpolate
     kl_fit = candidate.kl(policy)
     new_policy, step = _interpolate_into_bound(policy, candidate, epsilon)
-    guard = "interpolate" if step > 0.0 else "keep"
+    guard = "interpolate"
     report = _report(
         info, weights, new_policy, new_policy.kl(policy), kl_fit, guard, scale, step, repulsors, attractors
     )

@@ -13,6 +13,7 @@ import gymnasium as gym
 ENV_IDS: dict[str, str] = {
     "dreps_gym/Multimodal2D-v0": "envs.multimodal:MultimodalEnv",
     "dreps_gym/WamBottles-v0": "envs.wam.bottles:WamBottlesEnv",
+    "dreps_gym/WamCircle-v0": "envs.wam.circle:WamCircleEnv",
 }
 
 

@@ -1,0 +1,18 @@
+# The paper's 2-D multi-modal task (Colomé & Torras 2017, Sec. IV-A, eq. 12): three optima on a
+# triangle of radius 1.5, reward ≈ -10.98 at each. N = 100 rollouts per update, up to 400 reused,
+# initial policy N(0, I), epsilon = 0.5, xi = 5, chi = 2 epsilon.
+#   python -m dreps_gym train configs/multimodal2d.yaml --strategy dreps --seed 0
+name: multimodal2d
+description: "Paper Sec. IV-A: 2-D multi-modal reward, REPS vs nDREPS vs DREPS"
+env: {id: dreps_gym/Multimodal2D-v0, kwargs: {}}
+n_rollouts: 100
+updates: 40           # total_timesteps = n_rollouts * updates
+init_std: 1.0         # initial policy N(0, init_std^2 I)
+seeds: 50
+threshold: -11.53     # success: reward of the policy mean within 5% of the optimum -10.98
+strategies:
+  reps:   {epsilon: 0.5, n_reuse: 400}
+  # nDREPS: 3 repulsive clusters, no attractor
+  ndreps: {epsilon: 0.5, n_reuse: 400, xi: 5.0, n_low: 3, n_high: 0}
+  # DREPS: up to 4 repulsive clusters (chosen by the 2-means), 1 attractive, chi = 2 epsilon
+  dreps:  {epsilon: 0.5, n_reuse: 400, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}

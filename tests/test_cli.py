@@ -1,0 +1,203 @@
+"""The command line and the YAML configs: end-to-end training, help, and key-naming config errors."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from dreps_gym.cli import main
+from trainers import EpisodicTrainer
+from trainers.config import EXTRA_STRATEGIES, ConfigError, known_strategies, load_config, validate_config
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY: dict[str, Any] = {
+    "name": "tiny",
+    "env": {"id": "dreps_gym/Multimodal2D-v0", "kwargs": {}},
+    "n_rollouts": 20,
+    "updates": 3,
+    "init_std": 1.0,
+    "seeds": 2,
+    "threshold": -11.53,
+    "strategies": {"reps": {"epsilon": 0.5, "n_reuse": 40}, "dreps": {"epsilon": 0.5, "n_reuse": 40}},
+}
+
+
+def write_config(tmp_path: Path, cfg: dict[str, Any], name: str = "cfg.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(cfg), encoding="utf-8")
+    return path
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.run(
+        [sys.executable, "-m", "dreps_gym", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        check=False,
+    )
+
+
+def test_cli_trains_a_tiny_config_end_to_end(tmp_path: Path) -> None:
+    config = write_config(tmp_path, TINY)
+    result = run_cli("train", str(config), "--seed", "3", "--out", str(tmp_path / "out"))
+    assert result.returncode == 0, result.stderr
+    for strategy in ("reps", "dreps"):
+        run_dir = tmp_path / "out" / "tiny" / f"{strategy}_seed3_1"
+        assert f"model saved to {run_dir / 'model.zip'}" in result.stdout
+        model = EpisodicTrainer.load(run_dir / "model.zip", env=gym.make("dreps_gym/Multimodal2D-v0"))
+        assert model.strategy.name == strategy and model.num_timesteps == 60 and model.seed == 3
+        (events,) = run_dir.glob("events.out.tfevents.*")
+        accumulator = EventAccumulator(str(events))
+        accumulator.Reload()
+        assert {"rollout/ep_rew_mean", "train/kl", "train/guard"} <= set(accumulator.Tags()["scalars"])
+    assert "tensorboard --logdir" in result.stdout
+
+
+def test_cli_options_select_strategy_and_timesteps(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = write_config(tmp_path, TINY)
+    out = tmp_path / "out"
+    assert (
+        main(["train", str(config), "--strategy", "ndreps", "--total-timesteps", "40", "--out", str(out)])
+        == 0
+    )
+    model = EpisodicTrainer.load(out / "tiny" / "ndreps_seed0_1" / "model.zip")
+    assert model.strategy.name == "ndreps" and model.num_timesteps == 40
+    assert not (out / "tiny" / "reps_seed0_1").exists()
+    assert "ndreps: trained 40 rollouts" in capsys.readouterr().out
+
+
+def test_cli_same_seed_same_model(tmp_path: Path) -> None:
+    config = write_config(tmp_path, {**TINY, "strategies": {"dreps": {}}})
+    for _ in range(2):
+        assert main(["train", str(config), "--seed", "1", "--out", str(tmp_path / "out")]) == 0
+    first, second = (
+        EpisodicTrainer.load(tmp_path / "out" / "tiny" / f"dreps_seed1_{k}" / "model.zip") for k in (1, 2)
+    )
+    np.testing.assert_array_equal(first.strategy.mean, second.strategy.mean)
+
+
+def test_help_explains_commands_and_config() -> None:
+    result = run_cli("--help")
+    assert result.returncode == 0
+    for text in ("train CONFIG", "validate CONFIG", "tensorboard --logdir", "n_rollouts", "strategies"):
+        assert text in result.stdout
+    train_help = run_cli("train", "--help").stdout
+    for option in ("--strategy", "--seed", "--total-timesteps", "--out"):
+        assert option in train_help
+
+
+def test_cli_rejects_an_invalid_config_naming_the_key(tmp_path: Path) -> None:
+    config = write_config(tmp_path, {**TINY, "n_rolouts": 20})
+    result = run_cli("train", str(config), "--out", str(tmp_path / "out"))
+    assert result.returncode == 2
+    assert "unknown key 'n_rolouts'" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_validate_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["validate", str(ROOT / "configs" / "multimodal2d.yaml")]) == 0
+    assert "valid" in capsys.readouterr().out
+    bad = write_config(tmp_path, {**TINY, "strategies": {"dreps": {"epsilon": -1}}})
+    assert main(["validate", str(bad)]) == 2
+    assert "strategies.dreps.epsilon" in capsys.readouterr().err
+    assert main(["train", str(bad), "--seed", "-1"]) == 2
+
+
+# ---------------------------------------------------------------------------------------------- configs
+def test_every_shipped_config_is_valid() -> None:
+    configs = sorted((ROOT / "configs").glob("*.yaml"))
+    assert ROOT / "configs" / "multimodal2d.yaml" in configs
+    known = set(known_strategies())
+    for path in configs:
+        names = set(yaml.safe_load(path.read_text(encoding="utf-8")).get("strategies") or {})
+        if path.name == "multimodal2d.yaml" or names <= known:  # baselines need their runner (issue 6)
+            load_config(path)
+
+
+def test_multimodal_config_has_the_paper_settings() -> None:
+    cfg = load_config(ROOT / "configs" / "multimodal2d.yaml")
+    assert cfg["env"]["id"] == "dreps_gym/Multimodal2D-v0"
+    assert (cfg["n_rollouts"], cfg["updates"], cfg["total_timesteps"]) == (100, 40, 4000)
+    assert set(cfg["strategies"]) == {"reps", "ndreps", "dreps"}
+    for params in cfg["strategies"].values():
+        assert params["epsilon"] == 0.5 and params["n_reuse"] == 400
+    assert cfg["strategies"]["ndreps"]["n_low"] == 3 and cfg["strategies"]["ndreps"]["n_high"] == 0
+    assert cfg["strategies"]["dreps"]["n_low"] == 4 and cfg["strategies"]["dreps"]["n_high"] == 1
+
+
+@pytest.mark.parametrize(
+    ("change", "key"),
+    [
+        ({"colour": "red"}, "'colour'"),
+        ({"name": None}, "name"),
+        ({"name": "has space"}, "name"),
+        ({"env": {"id": "x", "kwarg": {}}}, "env.kwarg"),
+        ({"env": {"kwargs": {}}}, "env.id"),
+        ({"env": {"id": "dreps_gym/Multimodal2D-v0", "kwargs": [1]}}, "env.kwargs"),
+        ({"env": {"id": "Multimodal2D-v0"}}, "env.id 'Multimodal2D-v0' is not a registered"),
+        ({"n_rollouts": 0}, "n_rollouts"),
+        ({"n_rollouts": 2.5}, "n_rollouts"),
+        ({"updates": True}, "updates"),
+        ({"init_std": -1.0}, "init_std"),
+        ({"init_std": [1.0, "a"]}, "init_std[1]"),
+        ({"init_mean": "zero"}, "init_mean"),
+        ({"seeds": 0}, "seeds"),
+        ({"n_envs": 0}, "n_envs"),
+        ({"threshold": "high"}, "threshold"),
+        ({"strategies": {}}, "strategies"),
+        ({"strategies": {"ppo2": {}}}, "strategies.ppo2"),
+        ({"strategies": {"dreps": [1, 2]}}, "strategies.dreps"),
+        ({"strategies": {"dreps": {"epsilom": 0.5}}}, "strategies.dreps.epsilom"),
+        ({"strategies": {"dreps": {"epsilon": 0.0}}}, "strategies.dreps.epsilon"),
+        ({"strategies": {"reps": {"reuse_weighting": "some"}}}, "strategies.reps.reuse_weighting"),
+    ],
+)
+def test_invalid_config_names_the_key(change: dict[str, Any], key: str) -> None:
+    with pytest.raises(ConfigError, match=key.replace("[", r"\[").replace("]", r"\]").replace(".", r"\.")):
+        validate_config({**TINY, **change})
+
+
+def test_missing_required_key_and_non_mapping() -> None:
+    cfg = dict(TINY)
+    del cfg["updates"]
+    with pytest.raises(ConfigError, match="missing required key 'updates'"):
+        validate_config(cfg)
+    with pytest.raises(ConfigError, match="must be a mapping"):
+        validate_config([1, 2])
+
+
+def test_extra_strategies_extend_the_validator() -> None:
+    def check(params: Any) -> None:
+        if set(params) - {"sigma0"}:
+            raise ValueError(f"unknown parameter(s) {sorted(set(params) - {'sigma0'})}")
+
+    EXTRA_STRATEGIES["cmaes_test"] = check
+    try:
+        assert validate_config({**TINY, "strategies": {"cmaes_test": {"sigma0": 0.5}}})["strategies"]
+        with pytest.raises(ConfigError, match=r"strategies\.cmaes_test"):
+            validate_config({**TINY, "strategies": {"cmaes_test": {"popsize": 5}}})
+    finally:
+        del EXTRA_STRATEGIES["cmaes_test"]
+
+
+def test_bad_yaml_and_missing_file(tmp_path: Path) -> None:
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: [unclosed\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(broken)
+    with pytest.raises(ConfigError, match="config file not found"):
+        load_config(tmp_path / "nope.yaml")

@@ -1,0 +1,105 @@
+"""SB3 agents (PPO, SAC, TD3, A2C) as baselines on the same one-step episodic envs and rollout budget.
+
+Each SB3 step is one rollout, so an agent with a budget of ``n_rollouts × updates`` timesteps sees exactly
+as many rollouts as REPS or DREPS. After every ``n_rollouts`` timesteps the agent's deterministic action
+(its "policy mean") is evaluated once, giving a learning curve on the same axis as ours.
+
+Importing this module registers the agent names in :data:`trainers.config.EXTRA_STRATEGIES`, so configs
+may list them under ``strategies`` with any keyword the SB3 class accepts.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3 import A2C, PPO, SAC, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+
+from trainers.config import EXTRA_STRATEGIES
+
+SB3_AGENTS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C}
+
+
+def agent_defaults(name: str, n_rollouts: int) -> dict[str, Any]:
+    """Settings that suit one-step episodes: on-policy agents update once per ``n_rollouts`` rollouts.
+
+    ``gamma`` has no effect on one-step episodes; off-policy agents keep SB3's defaults but start
+    learning after one batch.
+    """
+    if name == "ppo":
+        return {"n_steps": n_rollouts, "batch_size": max(2, n_rollouts // 4), "n_epochs": 10}
+    if name == "a2c":
+        return {"n_steps": max(1, min(n_rollouts, 20))}
+    return {"learning_starts": n_rollouts}
+
+
+def check_agent_params(name: str, params: Mapping[str, Any]) -> None:
+    """Raise ``ValueError`` naming any key the SB3 class does not accept."""
+    accepted = set(inspect.signature(SB3_AGENTS[name]).parameters) - {"policy", "env"}
+    unknown = sorted(set(params) - accepted)
+    if unknown:
+        raise ValueError(f"unknown parameter(s) for SB3 agent {name!r}: {', '.join(unknown)}")
+
+
+class PolicyMeanCurve(BaseCallback):
+    """Every ``every`` timesteps, evaluate the agent's deterministic action once on an untouched env."""
+
+    def __init__(self, eval_env: gym.Env, every: int) -> None:
+        super().__init__()
+        self.eval_env, self.every = eval_env, every
+        self.curve: list[tuple[int, float]] = []
+        self._observation, _ = eval_env.reset(seed=0)
+
+    def _record(self) -> None:
+        action, _ = self.model.predict(self._observation, deterministic=True)
+        _, reward, _, _, _ = self.eval_env.step(np.asarray(action, dtype=np.float64))
+        self.curve.append((self.num_timesteps, float(reward)))
+
+    def _on_training_start(self) -> None:
+        self._record()  # the initial policy, at 0 rollouts, as for the REPS family
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.every == 0:
+            self._record()
+        return True
+
+
+def train_agent(
+    name: str,
+    env_id: str,
+    env_kwargs: Mapping[str, Any],
+    n_rollouts: int,
+    updates: int,
+    seed: int,
+    tensorboard_log: str | None,
+    params: Mapping[str, Any],
+) -> list[tuple[int, float]]:
+    """Train one SB3 agent for ``n_rollouts × updates`` rollouts; return ``[(rollouts, reward of mean)]``."""
+    check_agent_params(name, params)
+    env = gym.make(env_id, **env_kwargs)
+    eval_env = gym.make(env_id, **env_kwargs)
+    try:
+        model = SB3_AGENTS[name](
+            "MlpPolicy",
+            env,
+            seed=seed,
+            tensorboard_log=tensorboard_log,
+            verbose=0,
+            device="cpu",
+            **{**agent_defaults(name, n_rollouts), **params},
+        )
+        recorder = PolicyMeanCurve(eval_env, n_rollouts)
+        model.learn(n_rollouts * updates, callback=recorder, tb_log_name=f"{name}_seed{seed}")
+        return recorder.curve
+    finally:
+        env.close()
+        eval_env.close()
+
+
+for _name in SB3_AGENTS:
+    EXTRA_STRATEGIES[_name] = lambda params, _n=_name: check_agent_params(_n, params)
