@@ -164,6 +164,8 @@ def main() -> None:
         config["updates"] = args.updates
     env_kwargs = dict(config["env"].get("kwargs") or {})
     env_kwargs.update(_parse_assignments(args.env))
+    # The comparison is REPS vs DREPS; the config's baselines run through `dreps_gym compare`.
+    config["strategies"] = {k: v for k, v in config["strategies"].items() if k in ("reps", "dreps")}
     for key, value in _parse_assignments(args.set):
         strategy, _, param = key.partition(".")
         config["strategies"].setdefault(strategy, {})[param] = value

@@ -20,3 +20,10 @@ strategies:
   ndreps: {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 3, n_high: 0}
   # DREPS: up to 4 repulsive clusters (chosen by the 2-means), 1 attractive
   dreps:  {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
+  # Baselines on the same env id, rollout budget and seeds (python -m dreps_gym compare CONFIG)
+  cmaes:  {}          # pycma, population = n_rollouts, sigma0 and shape from init_std
+  random: {}          # random search from the initial distribution; the mean is the best theta so far
+  ppo:    {}          # SB3 agents: one step = one rollout; see trainers/baselines.py for their settings
+  sac:    {}
+  td3:    {}
+  a2c:    {}

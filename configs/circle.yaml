@@ -7,7 +7,7 @@
 # and 1 attractive cluster). Not in the paper, chosen here: 50 rollouts per update (as in its bottle
 # experiment), 30 updates, reuse of up to 200 earlier rollouts.
 # Measured (benchmarks/bench_circle.py, 10 seeds): after 30 updates both cut the cost of the policy mean by
-# ~42 % (0.0242 -> 0.0141) and end within 1 % of each other; the 50 % mark is passed at ~45 updates.
+# 53 % (0.0242 -> 0.0114) and end within 0.1 % of each other.
 #   python -m dreps_gym train configs/circle.yaml --strategy dreps --seed 0
 #   python benchmarks/bench_circle.py            # REPS vs DREPS on this config, and rollout speed
 name: circle
@@ -21,3 +21,10 @@ threshold: null       # no success threshold: the paper compares learning curves
 strategies:
   reps:  {epsilon: 0.5, n_reuse: 200}
   dreps: {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
+  # Baselines on the same env id, rollout budget and seeds (python -m dreps_gym compare CONFIG)
+  cmaes:  {}          # pycma, population = n_rollouts, sigma0 and shape from init_std
+  random: {}          # random search from the initial distribution; the mean is the best theta so far
+  ppo:    {}          # SB3 agents: one step = one rollout; see trainers/baselines.py for their settings
+  sac:    {}
+  td3:    {}
+  a2c:    {}

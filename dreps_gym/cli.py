@@ -17,6 +17,8 @@ dreps-gym: REPS, nDREPS and DREPS episodic policy search on Gymnasium tasks.
 
 Commands:
   train CONFIG     train the strategies of a YAML config, log to TensorBoard, save each model
+  compare CONFIG   every strategy of a config x seeds in parallel: TensorBoard logs, curves.csv,
+                   curves.png (mean +- 2 std) and summary.md (successes, final rewards, wall time)
   validate CONFIG  check a config and print what it would run
 
 A run writes OUT/<config name>/<strategy>_seed<N>_<k>/ holding the TensorBoard event file and
@@ -78,6 +80,30 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--verbose", type=int, default=0, help="1 prints the logged table every update")
     train.add_argument("--progress-bar", action="store_true", help="show a progress bar (tqdm + rich)")
     train.set_defaults(func=cmd_train)
+    compare = sub.add_parser(
+        "compare",
+        help="compare the strategies of a config over seeds",
+        description="Run every strategy of CONFIG (REPS family, CMA-ES, random search, SB3 agents) for "
+        "each seed in parallel processes and write OUT/tb/ (TensorBoard), OUT/curves.csv, OUT/curves.png "
+        "and OUT/summary.md.",
+        epilog=CONFIG_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    compare.add_argument("config", type=Path, help="YAML config file, e.g. configs/multimodal2d.yaml")
+    compare.add_argument("--seeds", type=int, help="seeds 0..N-1 (default: the config's seeds)")
+    compare.add_argument("--jobs", type=int, default=2, help="parallel processes (default: 2)")
+    compare.add_argument("--out", type=Path, help="output folder (default: runs/compare/<config name>)")
+    compare.add_argument("--quick", action="store_true", help="a smoke test: at most 2 seeds and 4 updates")
+    compare.add_argument(
+        "--backend",
+        choices=("loky", "ray"),
+        default="loky",
+        help="loky: local processes (default); ray: a Ray cluster (RAY_ADDRESS, else a local Ray)",
+    )
+    compare.add_argument(
+        "--strategy", action="append", metavar="S", help="only these strategies of the config (repeatable)"
+    )
+    compare.set_defaults(func=cmd_compare)
     validate = sub.add_parser(
         "validate", help="check a YAML config", description="Check CONFIG and print it."
     )
@@ -115,6 +141,26 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Run the comparison of a config and print its summary."""
+    from trainers.compare import compare, quick_config
+    from trainers.config import load_config
+
+    cfg = load_config(args.config)
+    if args.seeds is not None and args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.quick:
+        cfg = quick_config(cfg)
+    seeds = min(args.seeds, cfg["seeds"]) if args.quick and args.seeds else args.seeds
+    out = args.out or Path("runs") / "compare" / cfg["name"]
+    compare(cfg, out, seeds=seeds, jobs=args.jobs, backend=args.backend, strategies=args.strategy)
+    print((out / "summary.md").read_text(encoding="utf-8"))
+    print(f"wrote {out}/curves.csv, curves.png, summary.md; TensorBoard: tensorboard --logdir {out / 'tb'}")
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     """Train each selected strategy of the config once (seed ``--seed``) and save it."""
     from trainers.config import load_config
@@ -139,7 +185,7 @@ def _train_one(cfg: dict[str, Any], name: str, args: argparse.Namespace, total: 
     from trainers.trainer import EpisodicTrainer
 
     if name not in STRATEGIES:
-        raise ValueError(f"--strategy {name!r} is not a trainer strategy; choose from {sorted(STRATEGIES)}")
+        return _train_sb3_agent(cfg, name, args, total, log_dir)
     model = EpisodicTrainer(
         cfg["env"]["id"],
         strategy=name,
@@ -161,4 +207,31 @@ def _train_one(cfg: dict[str, Any], name: str, args: argparse.Namespace, total: 
         model.logger.close()
         if model.env is not None:
             model.env.close()
+    return model_path
+
+
+def _train_sb3_agent(
+    cfg: dict[str, Any], name: str, args: argparse.Namespace, total: int, log_dir: Path
+) -> Path:
+    """Train a baseline SB3 agent of the config (same env, rollout budget and seed) and save it."""
+    from trainers.baselines import SB3_AGENTS, train_agent
+    from trainers.strategies import STRATEGIES
+
+    if name not in SB3_AGENTS:
+        known = sorted(set(STRATEGIES) | set(SB3_AGENTS))
+        raise ValueError(f"--strategy {name!r} is unknown; choose from {known}")
+    updates = max(1, total // cfg["n_rollouts"])
+    model_path = log_dir / f"{name}_seed{args.seed}" / "model.zip"
+    params = cfg["strategies"].get(name, {})
+    train_agent(
+        name,
+        cfg["env"]["id"],
+        cfg["env"]["kwargs"],
+        cfg["n_rollouts"],
+        updates,
+        args.seed,
+        str(log_dir),
+        params,
+        save_path=model_path,
+    )
     return model_path

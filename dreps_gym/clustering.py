@@ -90,11 +90,10 @@ def kmeans(features: np.ndarray, n_clusters: int) -> np.ndarray:
         if np.array_equal(new_labels, labels):
             break
         labels = new_labels
-        counts = np.bincount(labels, minlength=len(centres))
-        sums = np.zeros_like(centres)
-        np.add.at(sums, labels, features)
+        membership = (labels[:, None] == np.arange(len(centres))).astype(np.float64)
+        counts = membership.sum(axis=0)
         occupied = counts > 0
-        centres[occupied] = sums[occupied] / counts[occupied, None]
+        centres[occupied] = (membership.T @ features)[occupied] / counts[occupied, None]
     _, labels = np.unique(labels, return_inverse=True)
     return labels
 

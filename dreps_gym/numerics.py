@@ -18,6 +18,12 @@ def logsumexp(values: np.ndarray) -> float:
     return top + float(np.log(np.exp(values - top).sum()))
 
 
+def logsumexp_rows(values: np.ndarray) -> np.ndarray:
+    """``log Σ_j exp(values[i, j])`` for each row i, computed stably."""
+    top = values.max(axis=1)
+    return top + np.log(np.exp(values - top[:, None]).sum(axis=1))
+
+
 def softmax(values: np.ndarray) -> np.ndarray:
     """``exp(values) / Σ exp(values)`` computed stably."""
     shifted = np.exp(values - values.max())

@@ -18,13 +18,14 @@ CONFIGS = sorted(Path(__file__).resolve().parents[1].joinpath("configs").glob("*
 def test_quick_compare_writes_the_four_outputs(config_path: Path, tmp_path: Path) -> None:
     config = quick_config(load_config(config_path))
     config["updates"] = 2
-    episodic = [name for name in config["strategies"] if name not in trainers.baselines.SB3_AGENTS]
-    results = compare(config, tmp_path, seeds=1, jobs=2, progress=False, strategies=episodic)
-    assert {r.strategy for r in results} == set(episodic)
+    names = list(config["strategies"])
+    assert {"cmaes", "ppo", "sac", "td3", "a2c"} <= set(names)  # every paper config carries the baselines
+    results = compare(config, tmp_path, seeds=1, jobs=2, progress=False)
+    assert {r.strategy for r in results} == set(names)
     with (tmp_path / "curves.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert tuple(rows[0]) == CSV_COLUMNS
-    assert len(rows) == len(episodic) * 3  # the initial policy and two updates
+    assert len(rows) == len(names) * 3  # the initial policy and two updates
     assert {row["update"] for row in rows} == {"0", "1", "2"}
     assert [row["rollouts"] for row in rows[:3]] == [
         "0",
@@ -33,7 +34,7 @@ def test_quick_compare_writes_the_four_outputs(config_path: Path, tmp_path: Path
     ]
     assert (tmp_path / "curves.png").stat().st_size > 10_000
     summary = (tmp_path / "summary.md").read_text()
-    assert "| strategy | runs | success |" in summary and all(f"| {n} |" in summary for n in episodic)
+    assert "| strategy | runs | success |" in summary and all(f"| {n} |" in summary for n in names)
     assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
 
 
@@ -57,3 +58,26 @@ def test_ray_backend_gives_the_same_runs_as_loky(tmp_path: Path) -> None:
         ray.shutdown()
     assert [r.curve for r in on_ray] == [r.curve for r in local]
     assert (tmp_path / "ray" / "summary.md").is_file()
+
+
+def test_command_line_compare_quick(tmp_path: Path) -> None:
+    from dreps_gym.cli import main
+
+    config = Path(__file__).resolve().parents[1] / "configs" / "multimodal2d.yaml"
+    args = ["compare", str(config), "--quick", "--seeds", "1", "--out", str(tmp_path), "--strategy", "reps"]
+    assert main([*args, "--strategy", "dreps"]) == 0
+    assert {p.name for p in tmp_path.iterdir()} >= {"curves.csv", "curves.png", "summary.md", "tb"}
+    assert main(["compare", str(config), "--seeds", "0"]) == 2
+
+
+def test_command_line_train_also_trains_and_saves_an_sb3_baseline(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+
+    from dreps_gym.cli import main
+
+    config = Path(__file__).resolve().parents[1] / "configs" / "multimodal2d.yaml"
+    args = ["train", str(config), "--strategy", "ppo", "--total-timesteps", "200", "--out", str(tmp_path)]
+    assert main(args) == 0
+    saved = tmp_path / "multimodal2d" / "ppo_seed0" / "model.zip"
+    assert PPO.load(saved).action_space.shape == (2,)
+    assert main(["train", str(config), "--strategy", "nonsense", "--out", str(tmp_path)]) == 2

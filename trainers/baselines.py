@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -78,8 +79,12 @@ def train_agent(
     seed: int,
     tensorboard_log: str | None,
     params: Mapping[str, Any],
+    save_path: str | Path | None = None,
 ) -> list[tuple[int, float]]:
-    """Train one SB3 agent for ``n_rollouts × updates`` rollouts; return ``[(rollouts, reward of mean)]``."""
+    """Train one SB3 agent for ``n_rollouts × updates`` rollouts; return ``[(rollouts, reward of mean)]``.
+
+    With ``save_path`` the trained agent is also saved there (SB3's own zip; reload with ``PPO.load``).
+    """
     check_agent_params(name, params)
     env = gym.make(env_id, **env_kwargs)
     eval_env = gym.make(env_id, **env_kwargs)
@@ -95,6 +100,8 @@ def train_agent(
         )
         recorder = PolicyMeanCurve(eval_env, n_rollouts)
         model.learn(n_rollouts * updates, callback=recorder, tb_log_name=f"{name}_seed{seed}")
+        if save_path is not None:
+            model.save(save_path)
         return recorder.curve
     finally:
         env.close()

@@ -30,6 +30,9 @@ import numpy as np
 QUICK_SEEDS = 2
 QUICK_UPDATES = 4
 CSV_COLUMNS = ("strategy", "seed", "update", "rollouts", "reward")
+#: TensorBoard points every this many updates: each dump flushes the event file (1–3 ms), which over
+#: thousands of short runs costs more than the updates themselves. curves.csv keeps every update.
+TB_LOG_INTERVAL = 5
 
 
 @dataclass
@@ -108,7 +111,10 @@ def _train_episodic(
     )
     recorder = CurveRecorder()
     model.learn(
-        config["n_rollouts"] * config["updates"], callback=recorder, tb_log_name=f"{strategy}_seed{seed}"
+        config["n_rollouts"] * config["updates"],
+        callback=recorder,
+        log_interval=TB_LOG_INTERVAL,
+        tb_log_name=f"{strategy}_seed{seed}",
     )
     final = (model.num_timesteps, model.policy_mean_reward())
     model.get_env().close()

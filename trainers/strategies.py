@@ -14,10 +14,10 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.special import logsumexp
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS
+from dreps_gym.numerics import logsumexp_rows
 from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
 from trainers.base_strategy import Strategy, StrategyState
 from trainers.cmaes import CMAES
@@ -104,7 +104,7 @@ class REPS(Strategy):
             return self.policy.logpdf(thetas)
         ids, counts = np.unique(batches, return_counts=True)
         log_terms = np.column_stack([self._batch_policies[int(i)].logpdf(thetas) for i in ids])
-        return logsumexp(log_terms + np.log(counts / counts.sum()), axis=1)
+        return logsumexp_rows(log_terms + np.log(counts / counts.sum()))
 
     def _keep_recent(self, thetas: np.ndarray, rewards: np.ndarray, batches: np.ndarray) -> None:
         keep = self.params["n_reuse"]
