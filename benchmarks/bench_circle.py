@@ -19,7 +19,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: one core per
 import argparse
 import sys
 import time
-from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,9 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from timing import best_time  # noqa: E402
 
 from envs.wam.circle import WamCircleEnv, wrist_positions  # noqa: E402
 from trainers.strategies import make_strategy  # noqa: E402
@@ -38,16 +40,6 @@ BATCH = 50
 MIN_REDUCTION = 0.5
 #: ... and end within this relative distance of each other.
 MAX_RELATIVE_GAP = 0.1
-
-
-def best_time(function: Callable[[], object], repeats: int) -> float:
-    """Best wall time of ``repeats`` calls (seconds): the least disturbed by other processes."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def bench_speed(env_kwargs: dict[str, Any]) -> dict[str, float]:

@@ -13,25 +13,14 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import time
-from collections.abc import Callable
 
 import numpy as np
+from timing import median_time
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from envs.multimodal import MultimodalEnv
 
 PAPER_CLUSTERING_SECONDS = 0.52
-
-
-def median_seconds(function: Callable[[], object], repeats: int) -> float:
-    function()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
 
 
 def update_problem(dim: int = 20, n: int = 50, seed: int = 0) -> tuple[Gaussian, np.ndarray, np.ndarray]:
@@ -57,12 +46,12 @@ def main() -> None:
     def reps_update() -> None:
         update_policy(thetas, rewards, policy)
 
-    dreps_s = median_seconds(dreps_update, 200)
-    cluster_s = median_seconds(clustering, 200)
-    reps_s = median_seconds(reps_update, 500)
+    dreps_s = median_time(dreps_update, 200)
+    cluster_s = median_time(clustering, 200)
+    reps_s = median_time(reps_update, 500)
     env = MultimodalEnv()
     batch = np.random.default_rng(0).normal(size=(1_000_000, 2))
-    eval_s = median_seconds(lambda: env.evaluate_batch(batch), 5)
+    eval_s = median_time(lambda: env.evaluate_batch(batch), 5)
     print("| measurement (N=50, D=20) | median | target |")
     print("|---|---|---|")
     print(f"| DREPS update (clustering + dual + WMLE + guard) | {dreps_s * 1e3:.3f} ms | ≤ 2 ms |")

@@ -10,28 +10,19 @@ for the same DMP, measured in the same run (target >= 100x faster).
 from __future__ import annotations
 
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from timing import best_time
 
 from envs.dmp import DMP
 from envs.wam.bottles import WamBottlesEnv
 
 BATCH = 50
-
-
-def best_time(function: Callable[[], object], repeats: int) -> float:
-    """Best wall time of ``repeats`` calls (seconds): the least disturbed by other processes."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def bench_pybullet(thetas: np.ndarray) -> tuple[float, float]:

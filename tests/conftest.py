@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
+
+import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
 
 from dreps_gym import Gaussian
 from envs.multimodal import default_optima, multimodal_reward
@@ -18,3 +22,17 @@ def policy() -> Gaussian:
 def batch(policy: Gaussian) -> tuple[np.ndarray, np.ndarray]:
     thetas = policy.sample(100, np.random.default_rng(0))
     return thetas, multimodal_reward(thetas, default_optima())
+
+
+def assert_passes_env_checkers(env: gym.Env) -> None:
+    """Gymnasium's and SB3's env checkers, silencing only their advice about normalised Box actions."""
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=".*symmetric and normalized.*")
+            warnings.filterwarnings("ignore", message=".*alternative render modes.*")
+            gym_check_env(env)
+            sb3_check_env(env, warn=True)
+    finally:
+        env.close()

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-import trainers.baselines
 from trainers.compare import CSV_COLUMNS, compare, quick_config
 from trainers.config import load_config
 

@@ -108,7 +108,7 @@ def test_every_update_respects_the_kl_bound_or_names_its_fallback(dim: int) -> N
         new_policy, info = update_policy(thetas, rewards, policy, low=low, high=high, nu_min=0.01)
         assert new_policy.kl(policy) == pytest.approx(info["kl"], rel=1e-9, abs=1e-12)
         assert info["kl"] <= 0.5 * (1 + KL_TOLERANCE) + 1e-12
-        assert info["guard"] in {"none", "backtrack", "attractors-only", "reps", "interpolate", "keep"}
+        assert info["guard"] in {"none", "backtrack", "attractors-only", "reps", "interpolate"}
         if info["guard"] == "interpolate":
             assert info["kl_fit"] > 0.5 * (1 + KL_TOLERANCE)
         policy = new_policy

@@ -3,14 +3,13 @@ determinism, input validation and clean PyBullet shutdown."""
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Iterator
 
 import gymnasium as gym
 import numpy as np
 import pybullet
 import pytest
-from gymnasium.utils.env_checker import check_env as gym_check_env
+from conftest import assert_passes_env_checkers
 from pybullet_utils import bullet_client
 
 from envs.wam.bottles import WamBottlesEnv
@@ -164,17 +163,7 @@ def test_initial_policy_explores_every_kind_of_solution(kinematic: WamBottlesEnv
 # ---------------------------------------------------------------------------------------------- API
 @pytest.mark.parametrize("backend", ["kinematic", "pybullet"])
 def test_gymnasium_and_sb3_checkers_pass(backend: str) -> None:
-    from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
-    env = WamBottlesEnv(backend=backend, render_mode="rgb_array")
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=".*symmetric and normalized.*")
-            warnings.filterwarnings("ignore", message=".*alternative render modes.*")
-            gym_check_env(env)
-            sb3_check_env(env, warn=True)
-    finally:
-        env.close()
+    assert_passes_env_checkers(WamBottlesEnv(backend=backend, render_mode="rgb_array"))
 
 
 @pytest.mark.parametrize("backend", ["kinematic", "pybullet"])

@@ -3,12 +3,11 @@ limits, FK against PyBullet, Gymnasium/SB3 checks, determinism and input validat
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env as gym_check_env
+from conftest import assert_passes_env_checkers
 
 from envs.wam.circle import (
     MOTION_TIME,
@@ -243,17 +242,7 @@ def test_spaces(env: WamCircleEnv) -> None:
 
 
 def test_gymnasium_and_sb3_checkers_pass() -> None:
-    from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
-    env = WamCircleEnv(render_mode="rgb_array")
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=".*symmetric and normalized.*")
-            warnings.filterwarnings("ignore", message=".*alternative render modes.*")
-            gym_check_env(env)
-            sb3_check_env(env, warn=True)
-    finally:
-        env.close()
+    assert_passes_env_checkers(WamCircleEnv(render_mode="rgb_array"))
 
 
 def test_same_seed_same_result(env: WamCircleEnv) -> None:

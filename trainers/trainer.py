@@ -78,7 +78,6 @@ GUARD_CODES: dict[str, int] = {
     "attractors-only": 2,  # repulsive clusters dropped (nu = 0) for this update
     "reps": 3,  # attractors dropped too: plain REPS weights
     "interpolate": 4,  # the candidate moved toward the old policy until KL <= epsilon
-    "keep": 5,  # no step fitted: the old policy was kept
 }
 
 #: Strategy-info keys logged as ``train/<key>`` when the strategy reports them.

@@ -478,18 +478,8 @@ class WamCircleEnv(EpisodicEnv):
 
     def _camera_image(self, sim: BulletSim, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
         """An RGB image ``(height, width, 3)`` from the side-front, and the world → NDC matrix."""
-        import pybullet
-
         target = 0.5 * (self.circle.center + np.array([0.0, 0.0, 0.4]))  # between the base and the circle
-        eye = target + np.array([0.9, -1.05, 0.3])
-        view = sim.client.computeViewMatrix(eye.tolist(), target.tolist(), [0.0, 0.0, 1.0])
-        projection = sim.client.computeProjectionMatrixFOV(45.0, width / height, 0.1, 5.0)
-        _, _, rgba, _, _ = sim.client.getCameraImage(
-            width, height, view, projection, renderer=pybullet.ER_TINY_RENDERER
-        )
-        image = np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))[:, :, :3].copy()
-        to_ndc = np.asarray(projection).reshape(4, 4).T @ np.asarray(view).reshape(4, 4).T
-        return image, to_ndc
+        return sim.render_perspective(target + np.array([0.9, -1.05, 0.3]), target, width, height)
 
     def close(self) -> None:
         if self._sim is not None:

@@ -80,6 +80,19 @@ class BulletSim:
         half_w = view_width / 2.0 * near / eye_height  # the frustum at the near plane, table at eye_height
         half_h = half_w * height / width
         projection = self.client.computeProjectionMatrix(-half_w, half_w, -half_h, half_h, near, 3.0)
+        return self._camera_image(view, projection, width, height)
+
+    def render_perspective(
+        self, eye: np.ndarray, target: np.ndarray, width: int, height: int, fov_degrees: float = 45.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """TinyRenderer image from ``eye`` looking at ``target`` (z up), and the world → NDC matrix."""
+        view = self.client.computeViewMatrix(list(map(float, eye)), list(map(float, target)), [0.0, 0.0, 1.0])
+        projection = self.client.computeProjectionMatrixFOV(fov_degrees, width / height, 0.1, 5.0)
+        return self._camera_image(view, projection, width, height)
+
+    def _camera_image(
+        self, view: list[float], projection: list[float], width: int, height: int
+    ) -> tuple[np.ndarray, np.ndarray]:
         _, _, rgba, _, _ = self.client.getCameraImage(
             width, height, view, projection, renderer=p.ER_TINY_RENDERER
         )
