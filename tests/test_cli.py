@@ -132,9 +132,9 @@ def test_multimodal_config_has_the_paper_settings() -> None:
     cfg = load_config(ROOT / "configs" / "multimodal2d.yaml")
     assert cfg["env"]["id"] == "dreps_gym/Multimodal2D-v0"
     assert (cfg["n_rollouts"], cfg["updates"], cfg["total_timesteps"]) == (100, 40, 4000)
-    assert set(cfg["strategies"]) == {"reps", "ndreps", "dreps"}
-    for params in cfg["strategies"].values():
-        assert params["epsilon"] == 0.5 and params["n_reuse"] == 400
+    assert {"reps", "ndreps", "dreps"} <= set(cfg["strategies"])  # plus the baselines (issue 6)
+    for name in ("reps", "ndreps", "dreps"):
+        assert cfg["strategies"][name]["epsilon"] == 0.5 and cfg["strategies"][name]["n_reuse"] == 400
     assert cfg["strategies"]["ndreps"]["n_low"] == 3 and cfg["strategies"]["ndreps"]["n_high"] == 0
     assert cfg["strategies"]["dreps"]["n_low"] == 4 and cfg["strategies"]["dreps"]["n_high"] == 1
 

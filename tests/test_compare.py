@@ -80,3 +80,16 @@ def test_command_line_train_also_trains_and_saves_an_sb3_baseline(tmp_path: Path
     saved = tmp_path / "multimodal2d" / "ppo_seed0" / "model.zip"
     assert PPO.load(saved).action_space.shape == (2,)
     assert main(["train", str(config), "--strategy", "nonsense", "--out", str(tmp_path)]) == 2
+
+
+def test_sb3_agents_run_in_fresh_worker_processes(tmp_path: Path) -> None:
+    """Workers start without our env ids registered: the runner must register them itself."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    command = [sys.executable, "-m", "dreps_gym", "compare", "configs/multimodal2d.yaml", "--quick"]
+    command += ["--seeds", "1", "--strategy", "a2c", "--out", str(tmp_path)]
+    result = subprocess.run(command, capture_output=True, text=True, check=False, cwd=root, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "| a2c | 1 |" in (tmp_path / "summary.md").read_text()

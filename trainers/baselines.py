@@ -5,7 +5,8 @@ as many rollouts as REPS or DREPS. After every ``n_rollouts`` timesteps the agen
 (its "policy mean") is evaluated once, giving a learning curve on the same axis as ours.
 
 Importing this module registers the agent names in :data:`trainers.config.EXTRA_STRATEGIES`, so configs
-may list them under ``strategies`` with any keyword the SB3 class accepts.
+may list them under ``strategies`` with any keyword the SB3 class accepts. It imports SB3 (and torch) only
+when an agent is built or given parameters to check, so validating a config stays light.
 """
 
 from __future__ import annotations
@@ -17,13 +18,19 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3 import A2C, PPO, SAC, TD3
-from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback
 
+import dreps_gym  # noqa: F401  (registers the env ids, also in fresh worker processes)
 from trainers.config import EXTRA_STRATEGIES
 
-SB3_AGENTS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C}
+#: Agent name -> class name in ``stable_baselines3``.
+SB3_AGENTS: dict[str, str] = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "a2c": "A2C"}
+
+
+def agent_class(name: str) -> type:
+    """The SB3 algorithm class of an agent name (imports stable-baselines3)."""
+    import stable_baselines3
+
+    return getattr(stable_baselines3, SB3_AGENTS[name])
 
 
 def agent_defaults(name: str, n_rollouts: int) -> dict[str, Any]:
@@ -41,33 +48,41 @@ def agent_defaults(name: str, n_rollouts: int) -> dict[str, Any]:
 
 def check_agent_params(name: str, params: Mapping[str, Any]) -> None:
     """Raise ``ValueError`` naming any key the SB3 class does not accept."""
-    accepted = set(inspect.signature(SB3_AGENTS[name]).parameters) - {"policy", "env"}
+    if not params:
+        return
+    accepted = set(inspect.signature(agent_class(name)).parameters) - {"policy", "env"}
     unknown = sorted(set(params) - accepted)
     if unknown:
         raise ValueError(f"unknown parameter(s) for SB3 agent {name!r}: {', '.join(unknown)}")
 
 
-class PolicyMeanCurve(BaseCallback):
-    """Every ``every`` timesteps, evaluate the agent's deterministic action once on an untouched env."""
+def policy_mean_curve(eval_env: gym.Env, every: int) -> Any:
+    """An SB3 callback that evaluates the agent's deterministic action once every ``every`` timesteps."""
+    from stable_baselines3.common.callbacks import BaseCallback
 
-    def __init__(self, eval_env: gym.Env, every: int) -> None:
-        super().__init__()
-        self.eval_env, self.every = eval_env, every
-        self.curve: list[tuple[int, float]] = []
-        self._observation, _ = eval_env.reset(seed=0)
+    class PolicyMeanCurve(BaseCallback):
+        """Every ``every`` timesteps (and at the start), one rollout of the deterministic action."""
 
-    def _record(self) -> None:
-        action, _ = self.model.predict(self._observation, deterministic=True)
-        _, reward, _, _, _ = self.eval_env.step(np.asarray(action, dtype=np.float64))
-        self.curve.append((self.num_timesteps, float(reward)))
+        def __init__(self) -> None:
+            super().__init__()
+            self.eval_env, self.every = eval_env, every
+            self.curve: list[tuple[int, float]] = []
+            self._observation, _ = eval_env.reset(seed=0)
 
-    def _on_training_start(self) -> None:
-        self._record()  # the initial policy, at 0 rollouts, as for the REPS family
+        def _record(self) -> None:
+            action, _ = self.model.predict(self._observation, deterministic=True)
+            _, reward, _, _, _ = self.eval_env.step(np.asarray(action, dtype=np.float64))
+            self.curve.append((self.num_timesteps, float(reward)))
 
-    def _on_step(self) -> bool:
-        if self.num_timesteps % self.every == 0:
-            self._record()
-        return True
+        def _on_training_start(self) -> None:
+            self._record()  # the initial policy, at 0 rollouts, as for the REPS family
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps % self.every == 0:
+                self._record()
+            return True
+
+    return PolicyMeanCurve()
 
 
 def train_agent(
@@ -89,7 +104,7 @@ def train_agent(
     env = gym.make(env_id, **env_kwargs)
     eval_env = gym.make(env_id, **env_kwargs)
     try:
-        model = SB3_AGENTS[name](
+        model = agent_class(name)(
             "MlpPolicy",
             env,
             seed=seed,
@@ -98,7 +113,7 @@ def train_agent(
             device="cpu",
             **{**agent_defaults(name, n_rollouts), **params},
         )
-        recorder = PolicyMeanCurve(eval_env, n_rollouts)
+        recorder = policy_mean_curve(eval_env, n_rollouts)
         model.learn(n_rollouts * updates, callback=recorder, tb_log_name=f"{name}_seed{seed}")
         if save_path is not None:
             model.save(save_path)
