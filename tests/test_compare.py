@@ -35,6 +35,8 @@ def test_quick_compare_writes_the_four_outputs(config_path: Path, tmp_path: Path
     summary = (tmp_path / "summary.md").read_text()
     assert "| strategy | runs | success |" in summary and all(f"| {n} |" in summary for n in names)
     assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
+    if config["threshold"] is None:
+        assert "no success threshold" in summary
 
 
 def test_unknown_strategy_is_refused(tmp_path: Path) -> None:

@@ -237,7 +237,11 @@ def summary_markdown(
         "",
         f"{config['n_rollouts']} rollouts per update, {config['updates']} updates, "
         f"env `{config['env']['id']}` {config['env']['kwargs'] or ''}; "
-        f"success = final reward of the policy mean ≥ {threshold}.",
+        + (
+            f"success = final reward of the policy mean ≥ {threshold}."
+            if threshold is not None
+            else "no success threshold: compare the final rewards and the curves."
+        ),
         f"Total wall time {elapsed:.1f} s with {jobs} parallel jobs.",
         "",
         "| strategy | runs | success | final reward (mean ± std) | median rollouts to threshold "
@@ -246,12 +250,12 @@ def summary_markdown(
     ]
     for name, runs in _grouped(results).items():
         finals = np.array([r.final_reward for r in runs])
-        successes = int(np.sum(finals >= threshold)) if threshold is not None else 0
+        success = f"{int(np.sum(finals >= threshold))}/{len(runs)}" if threshold is not None else "–"
         median_rollouts = float(np.median([r.rollouts_to(threshold) for r in runs]))
-        shown = "∞" if math.isinf(median_rollouts) else f"{median_rollouts:g}"
+        shown = "–" if threshold is None else "∞" if math.isinf(median_rollouts) else f"{median_rollouts:g}"
         walls = np.array([r.wall_seconds for r in runs])
         lines.append(
-            f"| {name} | {len(runs)} | {successes}/{len(runs)} | {finals.mean():.3f} ± {finals.std():.3f} "
+            f"| {name} | {len(runs)} | {success} | {finals.mean():.4g} ± {finals.std():.2g} "
             f"| {shown} | {walls.mean():.2f} |"
         )
     failures = _failure_lines(results, threshold)
