@@ -8,7 +8,12 @@
 #   python -m dreps_gym train configs/bottles.yaml --strategy dreps --seed 0
 name: bottles
 description: "Paper Sec. III-B, eq. (14): WAM bottle avoidance with the crossing penalty, REPS vs nDREPS vs DREPS"
-env: {id: dreps_gym/WamBottles-v0, kwargs: {backend: kinematic, reward: paper14}}
+# The bottles stand at 42 % and 58 % of the start-goal line (the env's default is 30 % / 70 %): close
+# together, an S between them is rare under N(0, I) (0 in 4,000 samples) while paths around both on one
+# side are common (43 %), which is what made the paper's REPS settle for the wrong kind of path. With the
+# default spacing 3.4 % of the first samples are already S paths and every strategy, random search
+# included, solves the task at once.
+env: {id: dreps_gym/WamBottles-v0, kwargs: {backend: kinematic, reward: paper14, layout: {bottle_fractions: [0.42, 0.58]}}}
 n_rollouts: 50
 updates: 100          # total_timesteps = n_rollouts * updates
 init_std: 1.0         # initial policy N(0, init_std^2 I)

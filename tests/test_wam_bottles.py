@@ -253,3 +253,10 @@ def test_registered_id_makes_the_env() -> None:
         assert terminated and info["bottles_down"] == 2 and reward < -8.0
     finally:
         env.close()
+
+
+def test_layout_from_a_config_mapping() -> None:
+    env = WamBottlesEnv(backend="kinematic", layout={"bottle_fractions": [0.42, 0.58]})
+    np.testing.assert_allclose(env.layout.bottle_positions, [[0.5, -0.056], [0.5, 0.056]], atol=1e-12)
+    with pytest.raises(ValueError, match="unknown layout field"):
+        WamBottlesEnv(backend="kinematic", layout={"bottle_count": 3})

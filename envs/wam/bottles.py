@@ -9,8 +9,10 @@ knock bottles, paths around both bottles on one side, and the wanted S paths bet
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
@@ -132,7 +134,8 @@ class WamBottlesEnv(EpisodicEnv):
     ``reward``, ``backend`` (above); ``along_scale``/``lateral_scale`` (m of path change per unit of
     θ at each Gaussian's peak); ``action_bound``; ``motion_time`` (s, DMP duration, sampled every 10 ms);
     ``settle_time`` (s of physics after the motion before bottles are judged); ``physics_time_step`` (s);
-    ``info_paths`` (add the commanded paths to ``info``); ``layout`` (a :class:`BottleLayout`).
+    ``info_paths`` (add the commanded paths to ``info``); ``layout`` (a :class:`BottleLayout`, or a
+    mapping of its fields, e.g. ``{"bottle_fractions": [0.42, 0.58]}`` from a YAML config).
 
     The task has no randomness: every PyBullet rollout starts from the same saved snapshot, so a rollout
     depends only on θ (not on the seed, nor on what ran before); ``reset(seed=...)`` seeds
@@ -157,7 +160,7 @@ class WamBottlesEnv(EpisodicEnv):
         settle_time: float = 0.5,
         physics_time_step: float = 0.01,
         info_paths: bool = False,
-        layout: BottleLayout | None = None,
+        layout: BottleLayout | Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(render_mode)
         if reward not in REWARDS:
@@ -171,7 +174,7 @@ class WamBottlesEnv(EpisodicEnv):
             raise ValueError(
                 f"physics_time_step must divide the path's {PATH_DT} s sampling, got {physics_time_step}"
             )
-        self.layout = BottleLayout() if layout is None else layout
+        self.layout = _make_layout(layout)
         self.reward_kind, self.backend = reward, backend
         self.info_paths = bool(info_paths)
         self.motion_time, self.settle_time = float(motion_time), float(settle_time)
@@ -445,3 +448,18 @@ def _segment_distance(paths: np.ndarray, point: np.ndarray) -> np.ndarray:
     t = np.clip(np.einsum("ntk,ntk->nt", point - a, ab) / denom, 0.0, 1.0)
     offset = a + t[..., None] * ab - point
     return np.sqrt(np.min(np.einsum("ntk,ntk->nt", offset, offset), axis=1))
+
+
+def _make_layout(layout: BottleLayout | Mapping[str, Any] | None) -> BottleLayout:
+    """A :class:`BottleLayout` from None (the defaults), itself, or a mapping of its fields."""
+    if layout is None or isinstance(layout, BottleLayout):
+        return layout or BottleLayout()
+    if not isinstance(layout, Mapping):
+        raise ValueError(f"layout must be a BottleLayout or a mapping of its fields, got {layout!r}")
+    names = {f.name for f in dataclasses.fields(BottleLayout)}
+    unknown = sorted(set(layout) - names)
+    if unknown:
+        raise ValueError(f"unknown layout field(s): {', '.join(unknown)} (known: {', '.join(sorted(names))})")
+    return BottleLayout(
+        **{key: tuple(value) if isinstance(value, list) else value for key, value in layout.items()}
+    )
