@@ -18,7 +18,7 @@ rewards and multipliers jointly), so ``nu_min`` is expressed in units of the bat
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -462,7 +462,11 @@ def update_policy(
     return new_policy, report
 
 
-def _sample_limited(attempt, policy: Gaussian, bound: float) -> bool:
+def _sample_limited(
+    attempt: Callable[[float, list[Gaussian], list[Gaussian]], tuple[Gaussian, np.ndarray, dict[str, Any]]],
+    policy: Gaussian,
+    bound: float,
+) -> bool:
     """True when the WMLE of plain REPS' weights already breaks the KL bound.
 
     That happens when there are too few samples for the dimension (the fitted covariance alone is far
