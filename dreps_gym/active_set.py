@@ -40,7 +40,7 @@ def minimize_active_set(
     rows: np.ndarray,
     bounds: np.ndarray,
     max_iter: int = 100,
-    tol: float = 1e-13,
+    tol: float = 1e-11,
 ) -> tuple[np.ndarray, bool, str]:
     """Minimise ``objective`` subject to ``rows @ x ≥ bounds`` from a feasible ``start``.
 
