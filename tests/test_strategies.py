@@ -43,10 +43,14 @@ def test_dreps_without_clusters_equals_reps_over_a_run() -> None:
 @pytest.mark.parametrize("name", ["reps", "ndreps", "dreps"])
 def test_kl_bound_holds_after_every_update_and_info_is_complete(name: str) -> None:
     strategy = make_strategy(name, np.zeros(2), np.eye(2), seed=0)
-    for info in run(strategy, 10):
+    env = MultimodalEnv()
+    for _ in range(10):
+        old_policy = strategy.policy
+        thetas = strategy.ask(100)
+        info = strategy.tell(thetas, env.evaluate_batch(thetas)[0])
         for key in ("kl", "eta", "nu", "omega", "n_low", "n_high", "guard", "ess", "entropy"):
             assert key in info
-        assert info["kl_check"] == pytest.approx(info["kl"], rel=1e-9, abs=1e-12)
+        assert strategy.policy.kl(old_policy) == pytest.approx(info["kl"], rel=1e-9, abs=1e-12)
         assert info["kl"] <= 0.5 * (1 + strategy.params["kl_tolerance"]) + 1e-12
     assert strategy.n_updates == 10
 

@@ -73,7 +73,6 @@ class REPS(Strategy):
         all_rewards = np.concatenate([self._buffer_rewards, rewards])
         all_batches = np.concatenate([self._buffer_batch, np.full(len(rewards), batch_id)])
         log_sampling = self._log_sampling(all_thetas, all_batches)
-        old_policy = self.policy
         new_policy, info = self._update(all_thetas, all_rewards, log_sampling)
         self._policy = new_policy
         self.n_updates += 1
@@ -82,7 +81,6 @@ class REPS(Strategy):
             n_samples=len(all_rewards),
             reward_mean=float(rewards.mean()),
             reward_max=float(rewards.max()),
-            kl_check=new_policy.kl(old_policy),
         )
         return info
 
