@@ -11,9 +11,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from scipy.linalg.lapack import dgesv as _gesv
 
-Objective = Callable[[np.ndarray], tuple[float, np.ndarray]]
-Hessian = Callable[[np.ndarray], np.ndarray]
+#: ``x ↦ (value, gradient, Hessian)``; the value may be ``inf`` outside the domain.
+Objective = Callable[[np.ndarray], tuple[float, np.ndarray, np.ndarray]]
 _ARMIJO = 1e-4
 _ACTIVE_TOL = 1e-12
 
@@ -25,17 +26,16 @@ def _working_step(
     n, k = gradient.size, rows.shape[0]
     system = np.zeros((n + k, n + k))
     system[:n, :n], system[:n, n:], system[n:, :n] = hessian, -rows.T, rows
-    rhs = np.concatenate([-gradient, np.zeros(k)])
-    try:
-        solution = np.linalg.solve(system, rhs)
-    except np.linalg.LinAlgError:
+    rhs = np.zeros(n + k)
+    rhs[:n] = -gradient
+    _, _, solution, info = _gesv(system, rhs)  # LAPACK directly: this system is at most ~12 × 12
+    if info != 0 or not np.isfinite(solution).all():
         solution = np.linalg.lstsq(system, rhs, rcond=None)[0]
     return solution[:n], solution[n:]
 
 
 def minimize_active_set(
     objective: Objective,
-    hessian: Hessian,
     start: np.ndarray,
     rows: np.ndarray,
     bounds: np.ndarray,
@@ -44,26 +44,27 @@ def minimize_active_set(
 ) -> tuple[np.ndarray, bool, str]:
     """Minimise ``objective`` subject to ``rows @ x ≥ bounds`` from a feasible ``start``.
 
-    Returns ``(x, converged, message)``. ``objective`` returns value and gradient; ``hessian`` must be
-    positive semi-definite (a small ridge is added).
+    Returns ``(x, converged, message)``. ``objective`` returns the value, gradient and Hessian, which
+    must be positive semi-definite (a small ridge is added); returning all three at once lets it share
+    the work, and the Hessian is needed at every accepted point.
     """
     point = np.asarray(start, dtype=np.float64).copy()
-    if np.any(rows @ point < bounds - 1e-9 * (1.0 + np.abs(bounds))):
+    if (rows @ point < bounds - 1e-9 * (1.0 + np.abs(bounds))).any():
         return point, False, "infeasible start"
     working = list(np.flatnonzero(rows @ point - bounds <= _ACTIVE_TOL * (1.0 + np.abs(bounds))))
-    value, gradient = objective(point)
+    value, gradient, curvature = objective(point)
     for _ in range(max_iter):
-        curvature = hessian(point)
-        ridge = 1e-12 * max(1.0, float(np.trace(curvature)))
-        step, multipliers = _working_step(curvature + ridge * np.eye(point.size), gradient, rows[working])
+        curvature = curvature.copy()
+        curvature.flat[:: point.size + 1] += 1e-12 * max(1.0, float(np.trace(curvature)))
+        step, multipliers = _working_step(curvature, gradient, rows[working])
         decrement = -float(gradient @ step)
         if decrement <= tol * (1.0 + abs(value)):
             if not working or multipliers.min() >= -1e-10:
                 return point, True, "converged"
             working.pop(int(np.argmin(multipliers)))
             continue
-        point, value, gradient, blocking = _line_search(
-            objective, point, value, gradient, step, rows, bounds, working
+        point, (value, gradient, curvature), blocking = _line_search(
+            objective, point, (value, gradient, curvature), step, rows, bounds, working
         )
         if blocking is not None:
             working.append(blocking)
@@ -73,13 +74,12 @@ def minimize_active_set(
 def _line_search(
     objective: Objective,
     point: np.ndarray,
-    value: float,
-    gradient: np.ndarray,
+    evaluation: tuple[float, np.ndarray, np.ndarray],
     step: np.ndarray,
     rows: np.ndarray,
     bounds: np.ndarray,
     working: list[int],
-) -> tuple[np.ndarray, float, np.ndarray, int | None]:
+) -> tuple[np.ndarray, tuple[float, np.ndarray, np.ndarray], int | None]:
     """Backtracking Armijo search along ``step``, capped at the first constraint it would cross."""
     slack = rows @ point - bounds
     rate = rows @ step
@@ -91,11 +91,12 @@ def _line_search(
     if limits.size and limits.min() < 1.0:
         cap, blocking = max(float(limits.min()), 0.0), int(inactive[int(np.argmin(limits))])
     length = cap
+    value, gradient = evaluation[0], evaluation[1]
     slope = float(gradient @ step)
     for _ in range(60):
         candidate = point + length * step
-        new_value, new_gradient = objective(candidate)
-        if np.isfinite(new_value) and new_value <= value + _ARMIJO * length * slope:
-            return candidate, new_value, new_gradient, blocking if length == cap else None
+        trial = objective(candidate)
+        if np.isfinite(trial[0]) and trial[0] <= value + _ARMIJO * length * slope:
+            return candidate, trial, blocking if length == cap else None
         length *= 0.5
-    return point, value, gradient, None
+    return point, evaluation, None

@@ -55,47 +55,60 @@ def low_reward_value(rewards: np.ndarray, tau: float) -> np.ndarray:
     return 1.0 / (normalised + tau)
 
 
-def _squared_error(points: np.ndarray) -> float:
-    centred = points - points.sum(axis=0) / len(points)
-    return float(np.einsum("ij,ij->", centred, centred))
+def _moments(features: np.ndarray, squares: np.ndarray, group: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-coordinate sums of a group's features and of their squares."""
+    return features[group].sum(axis=0), squares[group].sum(axis=0)
 
 
 def var_part_centres(features: np.ndarray, n_clusters: int) -> np.ndarray:
-    """Deterministic k-means initialisation by variance partitioning; may return fewer centres."""
+    """Deterministic k-means initialisation by variance partitioning; may return fewer centres.
+
+    Each group keeps its per-coordinate sums ``s`` and sums of squares ``s₂``: its per-coordinate
+    squared errors are ``s₂ − s²/n``, so a split costs two gathers and no centring.
+    """
+    squares = features * features
     groups = [np.arange(features.shape[0])]
-    errors = [_squared_error(features)]
+    moments = [_moments(features, squares, groups[0])]
+    errors = [float((moments[0][1] - moments[0][0] ** 2 / groups[0].size).sum())]
     while len(groups) < n_clusters and max(errors) > 0.0:
-        index = int(np.argmax(errors))
-        group = groups[index]
-        points = features[group]
-        axis = int(np.argmax(points.var(axis=0)))
-        left = points[:, axis] <= points[:, axis].mean()
+        index = errors.index(max(errors))
+        group, (sums, sq_sums) = groups[index], moments[index]
+        column = features[group, int(np.argmax(sq_sums - sums**2 / group.size))]
+        left = column <= column.sum() / group.size
         if left.all() or not left.any():
             errors[index] = 0.0  # identical along every axis that matters: cannot be split
             continue
-        groups[index], errors[index] = group[left], _squared_error(points[left])
+        groups[index] = group[left]
         groups.append(group[~left])
-        errors.append(_squared_error(points[~left]))
-    return np.stack([features[g].mean(axis=0) for g in groups])
+        for position in (index, len(groups) - 1):
+            part_moments = _moments(features, squares, groups[position])
+            error = float((part_moments[1] - part_moments[0] ** 2 / groups[position].size).sum())
+            if position < len(moments):
+                moments[position], errors[position] = part_moments, error
+            else:
+                moments.append(part_moments)
+                errors.append(error)
+    return np.stack([m[0] / g.size for m, g in zip(moments, groups, strict=True)])
 
 
 def kmeans(features: np.ndarray, n_clusters: int) -> np.ndarray:
     """Lloyd's k-means from the Var-Part centres; returns labels ``0..c'−1`` (c' ≤ c, no empty cluster)."""
     centres = var_part_centres(features, n_clusters)
-    sq_norms = np.einsum("ij,ij->i", features, features)
+    n_centres = centres.shape[0]
     labels = np.full(features.shape[0], -1)
     for _ in range(_MAX_LLOYD_ITER):
-        distances = sq_norms[:, None] - 2.0 * features @ centres.T + np.einsum("ij,ij->i", centres, centres)
+        # |x − c|² without the |x|² every centre shares: the nearest centre is the same
+        distances = np.einsum("ij,ij->i", centres, centres) - 2.0 * (features @ centres.T)
         new_labels = np.argmin(distances, axis=1)
         if np.array_equal(new_labels, labels):
             break
         labels = new_labels
-        membership = (labels[:, None] == np.arange(len(centres))).astype(np.float64)
+        membership = (labels[:, None] == np.arange(n_centres)).astype(np.float64)
         counts = membership.sum(axis=0)
         occupied = counts > 0
         centres[occupied] = (membership.T @ features)[occupied] / counts[occupied, None]
-    _, labels = np.unique(labels, return_inverse=True)
-    return labels
+    relabel = np.cumsum(occupied) - 1  # consecutive labels for the occupied centres
+    return relabel[labels]
 
 
 def two_means_upper(values: np.ndarray) -> np.ndarray:
@@ -103,14 +116,12 @@ def two_means_upper(values: np.ndarray) -> np.ndarray:
     order = np.argsort(values, kind="stable")
     if values.size <= 1 or np.ptp(values) == 0.0:
         return order
-    sorted_values = values[order]
-    best_split, best_error = 1, np.inf
-    for split in range(1, values.size):
-        left, right = sorted_values[:split], sorted_values[split:]
-        error = float(((left - left.mean()) ** 2).sum() + ((right - right.mean()) ** 2).sum())
-        if error < best_error:
-            best_split, best_error = split, error
-    return order[best_split:]
+    sorted_values = values[order] - values.mean()  # centred: the prefix sums then lose no precision
+    sizes = np.arange(1, values.size)
+    prefix = np.cumsum(sorted_values)[:-1]
+    # Sum of squared errors of a split = Σx² − (Σ_left)²/n_left − (Σ_right)²/n_right, and Σ_right = −Σ_left.
+    explained = prefix**2 / sizes + prefix**2 / (values.size - sizes)
+    return order[int(np.argmax(explained)) + 1 :]
 
 
 def _fit_cluster(
@@ -133,12 +144,17 @@ def _fit_cluster(
     member_weights = member_weights / member_weights.sum()
     points = thetas[members]
     mean = member_weights @ points
-    centred = points - mean
-    cov = (centred * member_weights[:, None]).T @ centred
+    mean_reward = float(rewards[members].mean())
     n_eff = 1.0 / float(member_weights @ member_weights)
     shrink = policy.dim / (n_eff + policy.dim) if shrinkage is None else shrinkage
-    cov = (1.0 - shrink) * cov + shrink * policy.cov
-    return ClusterGaussian(mean, cov, members, float(rewards[members].mean()))
+    if shrink == 1.0:  # the policy's own (frozen) covariance and factor: nothing to recompute
+        cluster = ClusterGaussian._from_arrays(mean, policy.cov, policy.chol)
+    else:
+        centred = points - mean
+        cov = (centred * member_weights[:, None]).T @ centred
+        cluster = ClusterGaussian._from_arrays(mean, (1.0 - shrink) * cov + shrink * policy.cov)
+    cluster.members, cluster.mean_reward = members, mean_reward
+    return cluster
 
 
 def select_clusters(

@@ -27,8 +27,8 @@ from scipy.optimize import minimize
 
 from dreps_gym.active_set import minimize_active_set
 from dreps_gym.gaussian import Gaussian
-from dreps_gym.numerics import logsumexp, softmax, solve_lower
-from dreps_gym.reps import normalise_rewards, reps_weights, solve_normalised_eta
+from dreps_gym.numerics import softmax, solve_lower, symmetric_eigenvalues
+from dreps_gym.reps import normalise_rewards, solve_normalised_eta, weights_at_eta
 from dreps_gym.validation import check_log_ratio, check_non_negative, check_positive, check_samples
 
 NuSplit = Literal["paper", "equal"]
@@ -62,27 +62,37 @@ class _Dual:
     curvature_row: np.ndarray  # k with k·c ≥ 0 ⇒ π normalisable (see curvature_row())
 
     def __call__(self, multipliers: np.ndarray) -> tuple[float, np.ndarray]:
-        temperature = float(self.signs @ multipliers)
-        if not temperature > 0.0:
-            return np.inf, np.full_like(multipliers, np.nan)
-        scaled = (self.features @ multipliers + self.rewards) / temperature
-        exponents = scaled - self.log_sampling
-        log_mean = float(logsumexp(exponents)) - np.log(exponents.size)
-        weights = softmax(exponents)
-        value = float(self.linear @ multipliers) + temperature * log_mean
-        gradient = (
-            self.linear + self.signs * log_mean + weights @ self.features - self.signs * (weights @ scaled)
-        )
+        value, gradient, _ = self.evaluate(multipliers, with_hessian=False)
         return value, gradient
 
-    def hessian(self, multipliers: np.ndarray) -> np.ndarray:
-        """∇²h = J_cᵀ diag(d) J_c / Λ with ``J = M − (A/Λ) σᵀ`` and ``J_c`` its d-weighted centring (PSD)."""
+    def evaluate(
+        self, multipliers: np.ndarray, with_hessian: bool = True
+    ) -> tuple[float, np.ndarray, np.ndarray]:
+        """``h``, ``∇h`` and ``∇²h = J_cᵀ diag(d) J_c / Λ``, with ``J = M − (A/Λ) σᵀ`` (so ``∇h = b +
+        σL + dᵀJ``) and ``J_c`` its d-weighted centring: PSD, and cheap once ``d`` and ``J`` are known.
+        Outside the domain (Λ ≤ 0) the value is ``inf`` and the derivatives NaN."""
+        size = multipliers.size
         temperature = float(self.signs @ multipliers)
+        if not temperature > 0.0:
+            return np.inf, np.full(size, np.nan), np.full((size, size), np.nan)
         scaled = (self.features @ multipliers + self.rewards) / temperature
-        weights = softmax(scaled - self.log_sampling)
-        jacobian = self.features - np.outer(scaled, self.signs)
-        centred = jacobian - weights @ jacobian
-        return (centred * weights[:, None]).T @ centred / temperature
+        exponents = scaled - self.log_sampling
+        top = float(exponents.max())
+        shifted = np.exp(exponents - top)
+        total = float(shifted.sum())
+        weights = shifted / total
+        log_mean = top + float(np.log(total)) - float(np.log(exponents.size))
+        value = float(self.linear @ multipliers) + temperature * log_mean
+        jacobian = self.features - scaled[:, None] * self.signs
+        mean_jacobian = weights @ jacobian
+        gradient = self.linear + self.signs * log_mean + mean_jacobian
+        if not with_hessian:
+            return value, gradient, np.empty((0, 0))
+        centred = jacobian - mean_jacobian
+        return value, gradient, (centred * weights[:, None]).T @ centred / temperature
+
+    def hessian(self, multipliers: np.ndarray) -> np.ndarray:
+        return self.evaluate(multipliers)[2]
 
     def weights(self, multipliers: np.ndarray) -> np.ndarray:
         temperature = float(self.signs @ multipliers)
@@ -130,12 +140,22 @@ def curvature_row(policy: Gaussian, low: Sequence[Gaussian], high: Sequence[Gaus
     ``η(1 − κ) − Σ ν_i (λ_max(A_i) − κ) + Σ ω_i (λ_min(A_i) − κ) ≥ 0``: linear, so the dual keeps
     linear constraints only, at the price of being conservative when several clusters point different ways.
     """
-    extremes = [np.linalg.eigvalsh(a)[[0, -1]] for a in whitened_precisions(policy, [*low, *high])]
-    sharpest = np.array([e[1] for e in extremes[: len(low)]])
-    flattest = np.array([e[0] for e in extremes[len(low) :]])
-    return np.concatenate(
-        [[1.0 - CURVATURE_MARGIN], -(sharpest - CURVATURE_MARGIN), flattest - CURVATURE_MARGIN]
-    )
+    return np.concatenate([[1.0 - CURVATURE_MARGIN], *_curvature_entries(policy, low, high)])
+
+
+def _curvature_entries(
+    policy: Gaussian, low: Sequence[Gaussian], high: Sequence[Gaussian]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ν and ω entries of :func:`curvature_row`; a cluster sharing the policy's factor has A_i = I."""
+
+    def extremes(cluster: Gaussian) -> np.ndarray:
+        if cluster.chol is policy.chol:
+            return np.ones(2)
+        return symmetric_eigenvalues(whitened_precisions(policy, [cluster])[0])[[0, -1]]
+
+    sharpest = np.array([extremes(g)[1] for g in low])
+    flattest = np.array([extremes(g)[0] for g in high])
+    return -(sharpest - CURVATURE_MARGIN), flattest - CURVATURE_MARGIN
 
 
 def dreps_dual(
@@ -199,6 +219,68 @@ def _cluster_log_densities(thetas: np.ndarray, clusters: Sequence[Gaussian]) -> 
     return np.column_stack([g.logpdf(thetas) for g in clusters])
 
 
+@dataclass
+class _Batch:
+    """What every solve on one batch shares; the KL guard re-solves the same batch several times."""
+
+    thetas: np.ndarray
+    policy: Gaussian
+    epsilon: float
+    log_q: np.ndarray
+    log_sampling: np.ndarray  # log p
+    scaled: np.ndarray  # rewards normalised to [−1, 0]
+    scale: float
+    _reps_eta: float | None = None
+
+    @property
+    def log_ratio(self) -> np.ndarray:
+        return self.log_q - self.log_sampling
+
+    @property
+    def reps_eta(self) -> float:
+        """REPS' normalised temperature, solved once: DREPS starts from it and its fallbacks reuse it."""
+        if self._reps_eta is None:
+            self._reps_eta = solve_normalised_eta(self.scaled, self.epsilon, self.log_ratio)
+        return self._reps_eta
+
+
+def _prepare(
+    thetas: np.ndarray, rewards: np.ndarray, policy: Gaussian, epsilon: float, log_sampling: object
+) -> _Batch:
+    """A :class:`_Batch` from validated samples (``log_sampling`` is checked here; None: the policy)."""
+    log_p = check_log_ratio(log_sampling, rewards.size, "log_sampling")
+    log_q = policy.logpdf(thetas)
+    scaled, _, scale = normalise_rewards(rewards)
+    return _Batch(thetas, policy, epsilon, log_q, log_q if log_p is None else log_p, scaled, scale)
+
+
+@dataclass(frozen=True)
+class _Clusters:
+    """The clusters' log-densities at the samples and their curvature-row entries, per side."""
+
+    log_low: np.ndarray  # (N, L)
+    log_high: np.ndarray  # (N, H)
+    curvature_low: np.ndarray
+    curvature_high: np.ndarray
+
+    @classmethod
+    def of(cls, batch: _Batch, low: Sequence[Gaussian], high: Sequence[Gaussian]) -> _Clusters:
+        return cls(
+            _cluster_log_densities(batch.thetas, low),
+            _cluster_log_densities(batch.thetas, high),
+            *_curvature_entries(batch.policy, low, high),
+        )
+
+    def restricted(self, use_low: bool, use_high: bool) -> _Clusters:
+        """The same clusters with one side or both dropped (the KL guard's later rungs)."""
+        return _Clusters(
+            self.log_low if use_low else self.log_low[:, :0],
+            self.log_high if use_high else self.log_high[:, :0],
+            self.curvature_low if use_low else self.curvature_low[:0],
+            self.curvature_high if use_high else self.curvature_high[:0],
+        )
+
+
 def dreps_weights(
     thetas: np.ndarray,
     rewards: np.ndarray,
@@ -221,36 +303,41 @@ def dreps_weights(
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
     epsilon = check_positive(epsilon, "epsilon")
     xi, chi = check_non_negative(xi, "xi"), check_non_negative(chi, "chi")
-    log_p = check_log_ratio(log_sampling, rewards.size, "log_sampling")
     nu_floor = split_nu_min(nu_min, low, nu_split)
-    log_q = policy.logpdf(thetas)
-    log_p = log_q if log_p is None else log_p
-    if not low and not high:
-        weights, eta = reps_weights(rewards, epsilon, log_q - log_p)
-        info = {"eta": eta, "nu": np.zeros(0), "omega": np.zeros(0), "success": True, "message": "reps"}
-        return weights, info
-    scaled, _, scale = normalise_rewards(rewards)
+    batch = _prepare(thetas, rewards, policy, epsilon, log_sampling)
+    return _batch_weights(batch, _Clusters.of(batch, low, high), xi, chi, nu_floor)
+
+
+def _batch_weights(
+    batch: _Batch, clusters: _Clusters, xi: float, chi: float, nu_floor: np.ndarray
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """:func:`dreps_weights` on a prepared batch (``nu_floor`` has one entry per repulsor)."""
+    n_low, n_high = clusters.log_low.shape[1], clusters.log_high.shape[1]
+    if n_low == 0 and n_high == 0:
+        weights = weights_at_eta(batch.scaled, batch.log_ratio, batch.reps_eta)
+        info = {"eta": batch.reps_eta * batch.scale, "nu": np.zeros(0), "omega": np.zeros(0)}
+        return weights, {**info, "success": True, "message": "reps"}
+    row = np.concatenate([[1.0 - CURVATURE_MARGIN], clusters.curvature_low, clusters.curvature_high])
     dual = _build_dual(
-        scaled,
-        log_q,
-        log_p,
-        _cluster_log_densities(thetas, low),
-        _cluster_log_densities(thetas, high),
-        epsilon,
+        batch.scaled,
+        batch.log_q,
+        batch.log_sampling,
+        clusters.log_low,
+        clusters.log_high,
+        batch.epsilon,
         xi,
         chi,
-        curvature_row(policy, low, high),
+        row,
     )
-    multipliers, success, message = _solve(dual, scaled, epsilon, log_q - log_p, nu_floor, len(high))
+    multipliers, success, message = _solve(dual, batch.reps_eta, nu_floor, n_high)
     if multipliers is None:
-        weights, eta = reps_weights(rewards, epsilon, log_q - log_p)
-        info = {"eta": eta, "nu": np.zeros(len(low)), "omega": np.zeros(len(high))}
+        weights = weights_at_eta(batch.scaled, batch.log_ratio, batch.reps_eta)
+        info = {"eta": batch.reps_eta * batch.scale, "nu": np.zeros(n_low), "omega": np.zeros(n_high)}
         return weights, {**info, "success": False, "message": message}
-    n_low = len(low)
     info = {
-        "eta": float(multipliers[0]) * scale,
-        "nu": multipliers[1 : 1 + n_low] * scale,
-        "omega": multipliers[1 + n_low :] * scale,
+        "eta": float(multipliers[0]) * batch.scale,
+        "nu": multipliers[1 : 1 + n_low] * batch.scale,
+        "omega": multipliers[1 + n_low :] * batch.scale,
         "success": success,
         "message": message,
     }
@@ -258,21 +345,15 @@ def dreps_weights(
 
 
 def _solve(
-    dual: _Dual,
-    scaled: np.ndarray,
-    epsilon: float,
-    log_ratio: np.ndarray,
-    nu_floor: np.ndarray,
-    n_high: int,
+    dual: _Dual, eta_reps: float, nu_floor: np.ndarray, n_high: int
 ) -> tuple[np.ndarray | None, bool, str]:
     """Minimise the normalised dual under the bounds, Λ ≥ LAMBDA_MIN and the curvature row.
 
     Active-set Newton (:mod:`dreps_gym.active_set`) first; SLSQP if it does not converge.
 
-    Starts from REPS' temperature (shifted so that Λ equals it), ν at its floor and ω at zero.
-    Returns ``(None, False, reason)`` when no finite point comes out.
+    Starts from REPS' normalised temperature ``eta_reps`` (shifted so that Λ equals it), ν at its floor
+    and ω at zero. Returns ``(None, False, reason)`` when no finite point comes out.
     """
-    eta_reps = solve_normalised_eta(scaled, epsilon, log_ratio)
     eta_reps = 1.0 if not np.isfinite(eta_reps) else min(eta_reps, MULTIPLIER_MAX / 2)
     # Smallest η meeting the curvature row with ν at its floor and ω = 0 (the row's η coefficient is 1 − κ).
     curvature_eta = -float(dual.curvature_row[1 : 1 + nu_floor.size] @ nu_floor) / dual.curvature_row[0]
@@ -281,7 +362,7 @@ def _solve(
     bounds = [(ETA_MIN, MULTIPLIER_MAX)] + [(lo, max(lo, MULTIPLIER_MAX)) for lo in nu_floor]
     bounds += [(0.0, MULTIPLIER_MAX)] * n_high
     rows, offsets = _constraint_rows(dual, bounds)
-    point, success, message = minimize_active_set(dual, dual.hessian, start, rows, offsets)
+    point, success, message = minimize_active_set(dual.evaluate, start, rows, offsets)
     if not success:  # a robust general-purpose solver as the second opinion
         try:
             point, success, message = _solve_slsqp(dual, start, bounds)
@@ -321,12 +402,12 @@ def _checked_solution(
     dual: _Dual, point: np.ndarray, bounds: list[tuple[float, float]], success: bool, message: str
 ) -> tuple[np.ndarray | None, bool, str]:
     """Reject non-finite points and flag multipliers stuck on their box (infeasible sampled constraints)."""
-    if not np.all(np.isfinite(point)) or not float(dual.signs @ point) > 0.0:
+    if not np.isfinite(point).all() or not float(dual.signs @ point) > 0.0:
         return None, False, f"solver returned a non-finite point ({message})"
     point = np.clip(point, [b[0] for b in bounds], [b[1] for b in bounds])
     if not np.isfinite(dual(point)[0]):
         return None, False, f"dual is not finite at the solution ({message})"
-    if np.any(point >= 0.99 * MULTIPLIER_MAX):
+    if (point >= 0.99 * MULTIPLIER_MAX).any():
         return (
             point,
             False,
@@ -341,8 +422,9 @@ def _effective_sample_size(weights: np.ndarray) -> float:
 
 
 def _fit(thetas: np.ndarray, weights: np.ndarray, policy: Gaussian) -> Gaussian:
-    """WMLE with an eigenvalue floor tied to the old policy's scale, so degenerate weights stay PD."""
-    floor = 1e-12 * float(np.linalg.eigvalsh(policy.cov)[-1])
+    """WMLE with an eigenvalue floor tied to the old policy's scale (its mean variance), so degenerate
+    weights stay PD."""
+    floor = 1e-12 * float(np.trace(policy.cov)) / policy.dim
     return Gaussian.fit(thetas, weights, min_eig=floor)
 
 
@@ -360,7 +442,7 @@ def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple
     whiten = old.chol
     delta = solve_lower(whiten, new.mean - old.mean)
     half = solve_lower(whiten, new.cov - old.cov)
-    betas = np.linalg.eigvalsh(solve_lower(whiten, half.T))
+    betas = symmetric_eigenvalues(solve_lower(whiten, half.T))
     mean_kl_full = 0.5 * float(delta @ delta)
     mean_budget = MEAN_SHARE * bound
     mean_step = 1.0 if mean_kl_full <= mean_budget else float(np.sqrt(mean_budget / mean_kl_full))
@@ -381,7 +463,27 @@ def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple
         cov_step = 0.0
     mean = old.mean + mean_step * (new.mean - old.mean)
     cov = old.cov + cov_step * (new.cov - old.cov)
-    return Gaussian(mean, cov), cov_step
+    return Gaussian._from_arrays(mean, cov), cov_step
+
+
+def _sample_limited(attempt: Callable[[float, bool, bool], _Attempt], bound: float) -> bool:
+    """True when the WMLE of plain REPS' weights already breaks the KL bound.
+
+    That happens when there are too few samples for the dimension (the fitted covariance alone is far
+    from the old one): then the excess is not the clusters' doing, weaker clusters cannot help, and the
+    guard goes straight to interpolation.
+    """
+    return attempt(1.0, False, False).kl > bound
+
+
+@dataclass(frozen=True)
+class _Attempt:
+    """One rung of the KL guard: the WMLE candidate, its weights, the solver's info and KL(candidate ‖ q)."""
+
+    candidate: Gaussian
+    weights: np.ndarray
+    info: dict[str, Any]
+    kl: float
 
 
 def update_policy(
@@ -416,88 +518,53 @@ def update_policy(
     """
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
     epsilon = check_positive(epsilon, "epsilon")
+    xi, chi = check_non_negative(xi, "xi"), check_non_negative(chi, "chi")
     bound = epsilon * (1.0 + check_non_negative(kl_tolerance, "kl_tolerance"))
-    low, high = list(low), list(high)
+    nu_floor = split_nu_min(nu_min, low, nu_split)
+    batch = _prepare(thetas, rewards, policy, epsilon, log_sampling)
+    clusters = _Clusters.of(batch, low, high)
+    attempts: dict[tuple[float, bool, bool], _Attempt] = {}
 
-    def attempt(
-        scale: float, repulsors: list[Gaussian], attractors: list[Gaussian]
-    ) -> tuple[Gaussian, np.ndarray, dict[str, Any]]:
-        floor = split_nu_min(nu_min, low, nu_split)[: len(repulsors)] * scale if repulsors else 0.0
-        weights, info = dreps_weights(
-            thetas,
-            rewards,
-            policy,
-            repulsors,
-            attractors,
-            epsilon,
-            xi * scale,
-            chi,
-            floor,
-            log_sampling,
-            nu_split,
-        )
-        return _fit(thetas, weights, policy), weights, info
+    def attempt(scale: float, use_low: bool, use_high: bool) -> _Attempt:
+        """Solve and fit one rung, once: the sample-limited test and the "reps" rung share theirs."""
+        key = (scale if use_low else 1.0, use_low, use_high)
+        if key not in attempts:
+            floor = nu_floor * scale if use_low else nu_floor[:0]
+            restricted = clusters.restricted(use_low, use_high)
+            weights, info = _batch_weights(batch, restricted, xi * scale, chi, floor)
+            candidate = _fit(thetas, weights, policy)
+            attempts[key] = _Attempt(candidate, weights, info, candidate.kl(policy))
+        return attempts[key]
 
-    scales = [0.5**k for k in range(1, max_backtracks + 1)] if low else []
-    ladder = [("none", 1.0, low, high)] + [("backtrack", s, low, high) for s in scales]
-    if low:
-        ladder.append(("attractors-only", 1.0, [], high))
-    if high:
-        ladder.append(("reps", 1.0, [], []))
-    for index, (guard, scale, repulsors, attractors) in enumerate(ladder):
-        candidate, weights, info = attempt(scale, repulsors, attractors)
-        kl = candidate.kl(policy)
-        if info["success"] and kl <= bound:
-            return candidate, _report(
-                info, weights, candidate, kl, kl, guard, scale, 1.0, repulsors, attractors
-            )
-        if index == 0 and info["success"] and len(ladder) > 1 and _sample_limited(attempt, policy, bound):
-            break  # even plain REPS' fit exceeds the bound: weaker clusters cannot help, interpolate
-    kl_fit = candidate.kl(policy)
-    new_policy, step = _interpolate_into_bound(policy, candidate, epsilon)
-    guard = "interpolate"
-    report = _report(
-        info, weights, new_policy, new_policy.kl(policy), kl_fit, guard, scale, step, repulsors, attractors
-    )
-    return new_policy, report
-
-
-def _sample_limited(
-    attempt: Callable[[float, list[Gaussian], list[Gaussian]], tuple[Gaussian, np.ndarray, dict[str, Any]]],
-    policy: Gaussian,
-    bound: float,
-) -> bool:
-    """True when the WMLE of plain REPS' weights already breaks the KL bound.
-
-    That happens when there are too few samples for the dimension (the fitted covariance alone is far
-    from the old one): then the excess is not the clusters' doing and the backtracking ladder is skipped.
-    """
-    candidate, _, _ = attempt(1.0, [], [])
-    return candidate.kl(policy) > bound
+    has_low, has_high = bool(len(low)), bool(len(high))
+    scales = [0.5**k for k in range(1, max_backtracks + 1)] if has_low else []
+    ladder = [("none", 1.0, has_low, has_high)] + [("backtrack", s, True, has_high) for s in scales]
+    if has_low:
+        ladder.append(("attractors-only", 1.0, False, has_high))
+    if has_high:
+        ladder.append(("reps", 1.0, False, False))
+    for index, (guard, scale, use_low, use_high) in enumerate(ladder):
+        result = attempt(scale, use_low, use_high)
+        if result.info["success"] and result.kl <= bound:
+            return result.candidate, _report(result, result.candidate, result.kl, guard, scale, 1.0)
+        if index == 0 and result.info["success"] and len(ladder) > 1 and _sample_limited(attempt, bound):
+            break
+    new_policy, step = _interpolate_into_bound(policy, result.candidate, epsilon)
+    return new_policy, _report(result, new_policy, new_policy.kl(policy), "interpolate", scale, step)
 
 
 def _report(
-    info: dict[str, Any],
-    weights: np.ndarray,
-    new_policy: Gaussian,
-    kl: float,
-    kl_fit: float,
-    guard: str,
-    scale: float,
-    step: float,
-    repulsors: Sequence[Gaussian],
-    attractors: Sequence[Gaussian],
+    result: _Attempt, new_policy: Gaussian, kl: float, guard: str, scale: float, step: float
 ) -> dict[str, Any]:
-    nu = np.asarray(info["nu"], dtype=np.float64)[: len(repulsors)]
-    omega = np.asarray(info["omega"], dtype=np.float64)
+    info, weights = result.info, result.weights
     return {
         "kl": kl,
-        "kl_fit": kl_fit,
+        "kl_fit": result.kl,
         "eta": float(info["eta"]),
-        "nu": nu,
-        "omega": omega,
-        "n_low": len(repulsors),
-        "n_high": len(attractors),
+        "nu": np.asarray(info["nu"], dtype=np.float64),
+        "omega": np.asarray(info["omega"], dtype=np.float64),
+        "n_low": int(np.size(info["nu"])),
+        "n_high": int(np.size(info["omega"])),
         "guard": guard,
         "backtrack_scale": scale,
         "interpolation": step,

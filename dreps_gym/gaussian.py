@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dreps_gym.numerics import solve_lower
+from dreps_gym.numerics import cholesky_lower, solve_lower
 from dreps_gym.validation import as_matrix, as_vector, check_weights
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
@@ -27,18 +27,30 @@ class Gaussian:
         cov_arr = as_matrix(cov, "cov", mean_arr.size)
         if np.abs(cov_arr - cov_arr.T).max() > 1e-8 * np.abs(cov_arr).max():
             raise ValueError("cov must be symmetric")
-        cov_arr = 0.5 * (cov_arr + cov_arr.T)
-        try:
-            chol = np.linalg.cholesky(cov_arr)
-        except np.linalg.LinAlgError as err:
-            raise ValueError("cov must be positive definite (its Cholesky factorisation failed)") from err
-        diag = np.diag(chol)
-        if not np.all(np.isfinite(diag)) or np.any(diag <= 0.0):
-            raise ValueError("cov must be positive definite")
-        for arr in (mean_arr, cov_arr, chol):
+        self._assign(mean_arr, cov_arr)
+
+    @classmethod
+    def _from_arrays(cls, mean: np.ndarray, cov: np.ndarray, chol: np.ndarray | None = None) -> Gaussian:
+        """A Gaussian from float64 arrays the core computed itself, skipping the input checks.
+
+        The updates build several Gaussians each and the checks would cost more than the maths; a
+        non-PD ``cov`` is still refused. The arrays are frozen, so callers pass arrays they own (or
+        ones already frozen). ``chol``, when given, must be ``cov``'s Cholesky factor.
+        """
+        instance = cls.__new__(cls)
+        instance._assign(mean, cov, chol)
+        return instance
+
+    def _assign(self, mean: np.ndarray, cov: np.ndarray, chol: np.ndarray | None = None) -> None:
+        if chol is None:
+            cov = 0.5 * (cov + cov.T)
+            chol = cholesky_lower(cov)
+            if chol is None:
+                raise ValueError("cov must be positive definite (its Cholesky factorisation failed)")
+        for arr in (mean, cov, chol):
             arr.setflags(write=False)
-        self.mean, self.cov, self._chol = mean_arr, cov_arr, chol
-        self._log_det = float(2.0 * np.sum(np.log(diag)))
+        self.mean, self.cov, self._chol = mean, cov, chol
+        self._log_det = float(2.0 * np.sum(np.log(np.diagonal(chol))))
 
     # ------------------------------------------------------------------ basic properties
     @property
@@ -105,7 +117,7 @@ class Gaussian:
         mean = weights @ X
         centred = X - mean
         cov = (centred * weights[:, None]).T @ centred
-        return cls(mean, floor_eigenvalues(cov, min_eig))
+        return cls._from_arrays(mean, floor_eigenvalues(cov, min_eig))
 
     def interpolate(self, other: Gaussian, fraction: float) -> Gaussian:
         """The Gaussian a ``fraction`` of the way from self to other (means and covariances linearly).
@@ -115,12 +127,21 @@ class Gaussian:
         """
         mean = self.mean + fraction * (other.mean - self.mean)
         cov = self.cov + fraction * (other.cov - self.cov)
-        return Gaussian(mean, cov)
+        return Gaussian._from_arrays(mean, cov)
 
 
 def floor_eigenvalues(cov: np.ndarray, min_eig: float | None = None) -> np.ndarray:
-    """Symmetrise ``cov`` and raise its eigenvalues to at least ``min_eig`` (relative floor if None)."""
+    """Symmetrise ``cov`` and raise its eigenvalues to at least ``min_eig`` (relative floor if None).
+
+    The eigendecomposition is only computed when needed: if ``cov − floor·I`` has a Cholesky factor,
+    every eigenvalue already exceeds the floor (the relative floor is tested against the trace, an
+    upper bound of the largest eigenvalue, so the shortcut never skips a floor the rule would apply).
+    """
     cov = 0.5 * (cov + cov.T)
+    size = cov.shape[0]
+    test_floor = DEFAULT_EIG_FLOOR * float(np.trace(cov)) if min_eig is None else min_eig
+    if test_floor > 0.0 and cholesky_lower(cov - test_floor * np.eye(size)) is not None:
+        return cov
     eigvals, eigvecs = np.linalg.eigh(cov)
     top = float(eigvals[-1])
     if min_eig is None:

@@ -7,6 +7,8 @@ generic versions spend more time dispatching than computing.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dpotrf as _potrf
+from scipy.linalg.lapack import dsyevd as _syevd
 from scipy.linalg.lapack import dtrtrs as _trtrs
 
 
@@ -40,3 +42,27 @@ def solve_lower(lower: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     if info != 0:
         raise np.linalg.LinAlgError(f"triangular solve failed (LAPACK info {info})")
     return solution
+
+
+def cholesky_lower(matrix: np.ndarray) -> np.ndarray | None:
+    """Lower Cholesky factor of a symmetric matrix through LAPACK's ``potrf``; None unless PD and finite.
+
+    ``numpy.linalg.cholesky`` costs four times as much on the 20 × 20 matrices here, most of it in
+    argument handling, and raising to signal "not positive definite" would cost more still.
+    """
+    factor, info = _potrf(matrix, lower=1, clean=1)
+    diagonal = factor.diagonal()
+    if info != 0 or not (diagonal.min() > 0.0 and diagonal.max() < np.inf):  # NaN fails both
+        return None
+    return factor
+
+
+def symmetric_eigenvalues(matrix: np.ndarray) -> np.ndarray:
+    """Ascending eigenvalues of a symmetric matrix, through LAPACK's ``syevd`` (numpy's if it fails).
+
+    Twice as fast as ``numpy.linalg.eigvalsh`` at 20 × 20, for the same reason as above.
+    """
+    eigenvalues, _, info = _syevd(matrix, compute_v=0, lower=1)
+    if info != 0:
+        return np.linalg.eigvalsh(matrix)
+    return eigenvalues

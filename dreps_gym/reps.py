@@ -46,12 +46,16 @@ def reps_dual(
 
 def _dual_slope(log_eta: float, scaled: np.ndarray, log_ratio: np.ndarray, epsilon: float) -> tuple:
     """dh/dη at η̂ = exp(log_eta) for normalised rewards, and its derivative in log η̂ (≥ 0: h is convex)."""
-    eta = np.exp(log_eta)
+    eta = float(np.exp(log_eta))
     exponents = log_ratio + scaled / eta
-    weights = softmax(exponents)
+    top = float(exponents.max())
+    shifted = np.exp(exponents - top)
+    total = float(shifted.sum())
+    weights = shifted / total
     mean_reward = float(weights @ scaled)
-    slope = epsilon + float(logsumexp(exponents)) - np.log(scaled.size) - mean_reward / eta
-    variance = float(weights @ (scaled - mean_reward) ** 2)
+    slope = epsilon + top + float(np.log(total / scaled.size)) - mean_reward / eta
+    deviation = scaled - mean_reward
+    variance = float(weights @ (deviation * deviation))
     return slope, variance / eta**2
 
 
@@ -106,5 +110,10 @@ def reps_weights(
     log_ratio = np.zeros_like(rewards) if log_ratio is None else log_ratio
     scaled, _, scale = normalise_rewards(rewards)
     eta_hat = solve_normalised_eta(scaled, epsilon, log_ratio)
+    return weights_at_eta(scaled, log_ratio, eta_hat), eta_hat * scale
+
+
+def weights_at_eta(scaled: np.ndarray, log_ratio: np.ndarray, eta_hat: float) -> np.ndarray:
+    """REPS' weights ``∝ exp(log_ratio + r̂/η̂)`` for normalised rewards (the importance ratios if η̂ = ∞)."""
     exponents = log_ratio if np.isinf(eta_hat) else log_ratio + scaled / eta_hat
-    return softmax(exponents), eta_hat * scale
+    return softmax(exponents)

@@ -16,7 +16,7 @@ def as_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
         raise ValueError(f"{name} must be a non-empty 1-D array, got shape {arr.shape}")
     if size is not None and arr.size != size:
         raise ValueError(f"{name} must have length {size}, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} contains NaN or inf")
     return arr
 
@@ -28,7 +28,7 @@ def as_matrix(value: object, name: str, size: int | None = None) -> np.ndarray:
         raise ValueError(f"{name} must be a non-empty 2-D array, got shape {arr.shape}")
     if size is not None and arr.shape != (size, size):
         raise ValueError(f"{name} must have shape ({size}, {size}), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} contains NaN or inf")
     return arr
 
@@ -45,7 +45,7 @@ def check_samples(thetas: object, rewards: object, dim: int | None = None) -> tu
         raise ValueError(
             f"rewards must have shape ({theta_arr.shape[0]},) to match thetas, got {reward_arr.shape}"
         )
-    if not np.all(np.isfinite(reward_arr)):
+    if not np.isfinite(reward_arr).all():
         raise ValueError("rewards contain NaN or inf")
     return theta_arr, reward_arr
 
@@ -57,7 +57,7 @@ def check_weights(weights: object | None, n: int) -> np.ndarray:
     arr = np.array(weights, dtype=np.float64)
     if arr.shape != (n,):
         raise ValueError(f"weights must have shape ({n},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
+    if not np.isfinite(arr).all() or (arr < 0.0).any():
         raise ValueError("weights must be finite and non-negative")
     total = arr.sum()
     if not total > 0.0:
@@ -72,7 +72,7 @@ def check_log_ratio(value: object | None, n: int, name: str) -> np.ndarray | Non
     arr = np.array(value, dtype=np.float64)
     if arr.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} contains NaN or inf")
     return arr
 

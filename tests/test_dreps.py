@@ -16,6 +16,7 @@ from dreps_gym import (
     update_policy,
 )
 from dreps_gym.dreps import KL_TOLERANCE
+from dreps_gym.reps import solve_normalised_eta
 
 
 def dual_inputs(batch, policy):
@@ -122,7 +123,7 @@ def test_a_failing_solver_falls_back_and_says_so(batch, policy, monkeypatch) -> 
         raise ValueError("simulated breakdown")
 
     monkeypatch.setattr(dreps_module, "minimize", broken)
-    monkeypatch.setattr(dreps_module, "minimize_active_set", lambda *a, **k: (a[2], False, "no convergence"))
+    monkeypatch.setattr(dreps_module, "minimize_active_set", lambda *a, **k: (a[1], False, "no convergence"))
     new_policy, info = update_policy(thetas, rewards, policy, low=low, high=high, nu_min=0.01)
     assert info["guard"] == "reps"
     assert np.all(np.isfinite(new_policy.mean)) and np.all(np.isfinite(new_policy.cov))
@@ -176,7 +177,8 @@ def test_dual_hessian_matches_finite_differences_of_the_gradient(batch, policy) 
 def test_active_set_newton_agrees_with_slsqp(batch, policy) -> None:
     dual, scaled = _cluster_dual(batch, policy)
     floor = np.array([0.01, 0.02])
-    newton, ok, _ = dreps_module._solve(dual, scaled, 0.5, np.zeros(scaled.size), floor, 1)
+    eta_reps = solve_normalised_eta(scaled, 0.5, np.zeros(scaled.size))
+    newton, ok, _ = dreps_module._solve(dual, eta_reps, floor, 1)
     assert ok
     bounds = [(dreps_module.ETA_MIN, 1e4), (0.01, 1e4), (0.02, 1e4), (0.0, 1e4)]
     start = newton * 1.5 + 0.1
