@@ -8,7 +8,7 @@ optimum usually has ν on its floor and ω at zero, which an active set captures
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.linalg.lapack import dgesv as _gesv
@@ -41,17 +41,24 @@ def minimize_active_set(
     bounds: np.ndarray,
     max_iter: int = 100,
     tol: float = 1e-11,
+    released: Sequence[int] = (),
 ) -> tuple[np.ndarray, bool, str]:
     """Minimise ``objective`` subject to ``rows @ x ≥ bounds`` from a feasible ``start``.
 
     Returns ``(x, converged, message)``. ``objective`` returns the value, gradient and Hessian, which
     must be positive semi-definite (a small ridge is added); returning all three at once lets it share
     the work, and the Hessian is needed at every accepted point.
+
+    The working set starts as the constraints active at ``start`` except those in ``released``: rows
+    the optimum is expected to leave, which would otherwise cost one solve before they are dropped (a
+    released row the step would cross is blocked and enters the working set as usual).
     """
     point = np.asarray(start, dtype=np.float64).copy()
     if (rows @ point < bounds - 1e-9 * (1.0 + np.abs(bounds))).any():
         return point, False, "infeasible start"
-    working = list(np.flatnonzero(rows @ point - bounds <= _ACTIVE_TOL * (1.0 + np.abs(bounds))))
+    active = np.flatnonzero(rows @ point - bounds <= _ACTIVE_TOL * (1.0 + np.abs(bounds)))
+    released_rows = set(released)
+    working = [int(row) for row in active if row not in released_rows]
     value, gradient, curvature = objective(point)
     for _ in range(max_iter):
         curvature = curvature.copy()

@@ -55,40 +55,39 @@ def low_reward_value(rewards: np.ndarray, tau: float) -> np.ndarray:
     return 1.0 / (normalised + tau)
 
 
-def _moments(features: np.ndarray, squares: np.ndarray, group: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-coordinate sums of a group's features and of their squares."""
-    return features[group].sum(axis=0), squares[group].sum(axis=0)
+def _squared_error(size: int, sums: np.ndarray, sq_sums: np.ndarray) -> float:
+    """A group's squared error from its size, per-coordinate sums and sums of squares."""
+    return float((sq_sums - sums**2 / size).sum())
 
 
 def var_part_centres(features: np.ndarray, n_clusters: int) -> np.ndarray:
     """Deterministic k-means initialisation by variance partitioning; may return fewer centres.
 
-    Each group keeps its per-coordinate sums ``s`` and sums of squares ``s₂``: its per-coordinate
-    squared errors are ``s₂ − s²/n``, so a split costs two gathers and no centring.
+    Each group keeps its per-coordinate sums and sums of squares (its squared errors per coordinate are
+    ``s₂ − s²/n``); a split gathers one half and gets the other's sums by subtraction.
     """
     squares = features * features
     groups = [np.arange(features.shape[0])]
-    moments = [_moments(features, squares, groups[0])]
-    errors = [float((moments[0][1] - moments[0][0] ** 2 / groups[0].size).sum())]
+    sums, sq_sums = [features.sum(axis=0)], [squares.sum(axis=0)]
+    errors = [_squared_error(groups[0].size, sums[0], sq_sums[0])]
     while len(groups) < n_clusters and max(errors) > 0.0:
         index = errors.index(max(errors))
-        group, (sums, sq_sums) = groups[index], moments[index]
-        column = features[group, int(np.argmax(sq_sums - sums**2 / group.size))]
+        group = groups[index]
+        column = features[group, int(np.argmax(sq_sums[index] - sums[index] ** 2 / group.size))]
         left = column <= column.sum() / group.size
-        if left.all() or not left.any():
+        if np.count_nonzero(left) in (0, group.size):
             errors[index] = 0.0  # identical along every axis that matters: cannot be split
             continue
-        groups[index] = group[left]
-        groups.append(group[~left])
-        for position in (index, len(groups) - 1):
-            part_moments = _moments(features, squares, groups[position])
-            error = float((part_moments[1] - part_moments[0] ** 2 / groups[position].size).sum())
-            if position < len(moments):
-                moments[position], errors[position] = part_moments, error
-            else:
-                moments.append(part_moments)
-                errors.append(error)
-    return np.stack([m[0] / g.size for m, g in zip(moments, groups, strict=True)])
+        left_group, right_group = group[left], group[~left]
+        left_sums, left_sq_sums = features[left_group].sum(axis=0), squares[left_group].sum(axis=0)
+        right_sums, right_sq_sums = sums[index] - left_sums, sq_sums[index] - left_sq_sums
+        groups[index], sums[index], sq_sums[index] = left_group, left_sums, left_sq_sums
+        errors[index] = _squared_error(left_group.size, left_sums, left_sq_sums)
+        groups.append(right_group)
+        sums.append(right_sums)
+        sq_sums.append(right_sq_sums)
+        errors.append(_squared_error(right_group.size, right_sums, right_sq_sums))
+    return np.stack(sums) / np.array([g.size for g in groups], dtype=np.float64)[:, None]
 
 
 def kmeans(features: np.ndarray, n_clusters: int) -> np.ndarray:
@@ -112,16 +111,24 @@ def kmeans(features: np.ndarray, n_clusters: int) -> np.ndarray:
 
 
 def two_means_upper(values: np.ndarray) -> np.ndarray:
-    """Indices of the upper group of an exact 1-D 2-means split of ``values`` (all of them if ≤ 1)."""
+    """Indices of the upper group of an exact 1-D 2-means split of ``values`` (all of them if ≤ 1).
+
+    ``values`` are the few cluster averages, so the scan over split points runs in plain Python: numpy's
+    per-call overhead would dominate arrays this short.
+    """
     order = np.argsort(values, kind="stable")
     if values.size <= 1 or np.ptp(values) == 0.0:
         return order
-    sorted_values = values[order] - values.mean()  # centred: the prefix sums then lose no precision
-    sizes = np.arange(1, values.size)
-    prefix = np.cumsum(sorted_values)[:-1]
-    # Sum of squared errors of a split = Σx² − (Σ_left)²/n_left − (Σ_right)²/n_right, and Σ_right = −Σ_left.
-    explained = prefix**2 / sizes + prefix**2 / (values.size - sizes)
-    return order[int(np.argmax(explained)) + 1 :]
+    centre = float(values.mean())  # centred values: the prefix sums then lose no precision
+    sorted_values = [float(v) - centre for v in values[order]]
+    best_split, best_explained, prefix = 1, -1.0, 0.0
+    for split in range(1, values.size):
+        prefix += sorted_values[split - 1]
+        # Sum of squared errors = Σx² − (Σ_left)²/n_left − (Σ_right)²/n_right, and Σ_right = −Σ_left.
+        explained = prefix * prefix * (1.0 / split + 1.0 / (values.size - split))
+        if explained > best_explained:
+            best_split, best_explained = split, explained
+    return order[best_split:]
 
 
 def _fit_cluster(

@@ -362,7 +362,10 @@ def _solve(
     bounds = [(ETA_MIN, MULTIPLIER_MAX)] + [(lo, max(lo, MULTIPLIER_MAX)) for lo in nu_floor]
     bounds += [(0.0, MULTIPLIER_MAX)] * n_high
     rows, offsets = _constraint_rows(dual, bounds)
-    point, success, message = minimize_active_set(dual.evaluate, start, rows, offsets)
+    attractor_rows = range(1 + nu_floor.size, start.size)  # ω ≥ 0: attractors usually pull (ω > 0)
+    point, success, message = minimize_active_set(
+        dual.evaluate, start, rows, offsets, released=attractor_rows
+    )
     if not success:  # a robust general-purpose solver as the second opinion
         try:
             point, success, message = _solve_slsqp(dual, start, bounds)
@@ -425,7 +428,7 @@ def _fit(thetas: np.ndarray, weights: np.ndarray, policy: Gaussian) -> Gaussian:
     """WMLE with an eigenvalue floor tied to the old policy's scale (its mean variance), so degenerate
     weights stay PD."""
     floor = 1e-12 * float(np.trace(policy.cov)) / policy.dim
-    return Gaussian.fit(thetas, weights, min_eig=floor)
+    return Gaussian._fit_arrays(thetas, weights, min_eig=floor)
 
 
 def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple[Gaussian, float]:

@@ -113,7 +113,11 @@ class Gaussian:
         (fewer effective samples than dimensions) still yields a usable policy.
         """
         X = as_matrix(X, "X")
-        weights = check_weights(weights, X.shape[0])
+        return cls._fit_arrays(X, check_weights(weights, X.shape[0]), min_eig)
+
+    @classmethod
+    def _fit_arrays(cls, X: np.ndarray, weights: np.ndarray, min_eig: float | None = None) -> Gaussian:
+        """:meth:`fit` for a finite float64 ``X`` and normalised ``weights`` the core computed itself."""
         mean = weights @ X
         centred = X - mean
         cov = (centred * weights[:, None]).T @ centred
