@@ -1,6 +1,7 @@
 """Speed of the core: one DREPS update (clustering + dual + WMLE + guard) and one REPS update for
 N = 50, D = 20, and batched Multimodal2D evaluation. Targets (issue 2): DREPS ≤ 2 ms, REPS ≤ 0.5 ms
-(median), ≥ 10⁶ θ/s. The paper's clustering alone took 0.52 s in MATLAB; its ratio to ours is printed.
+(median over all calls on 10 independent batches), ≥ 10⁶ θ/s. The paper's clustering alone took 0.52 s
+in MATLAB; its ratio to ours is printed.
 
     python benchmarks/bench_speed.py
 """
@@ -14,13 +15,18 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
+from collections import Counter
+from functools import partial
+
 import numpy as np
-from timing import median_time
+from timing import call_times, median_time
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from envs.multimodal import MultimodalEnv
 
 PAPER_CLUSTERING_SECONDS = 0.52
+#: Independent batches timed: the number of clusters found and the guard's path vary between them.
+N_PROBLEMS = 10
 
 
 def update_problem(dim: int = 20, n: int = 50, seed: int = 0) -> tuple[Gaussian, np.ndarray, np.ndarray]:
@@ -33,25 +39,39 @@ def update_problem(dim: int = 20, n: int = 50, seed: int = 0) -> tuple[Gaussian,
     return policy, thetas, rewards
 
 
+def _pooled_median(functions: list, repeats: int) -> float:
+    """Median over all timed calls of all ``functions`` (one per problem), in seconds."""
+    return float(np.median([t for function in functions for t in call_times(function, repeats)]))
+
+
 def main() -> None:
-    policy, thetas, rewards = update_problem()
+    problems = [update_problem(seed=seed) for seed in range(N_PROBLEMS)]
 
-    def dreps_update() -> None:
+    def dreps_update(policy: Gaussian, thetas: np.ndarray, rewards: np.ndarray) -> dict:
         low, high = cluster_samples(thetas, rewards, policy, n_clusters=6, n_low=4, n_high=1)
-        update_policy(thetas, rewards, policy, low=low, high=high, nu_min=0.002)
+        return update_policy(thetas, rewards, policy, low=low, high=high, nu_min=0.002)[1]
 
-    def clustering() -> None:
-        cluster_samples(thetas, rewards, policy, n_clusters=6, n_low=4, n_high=1)
-
-    def reps_update() -> None:
-        update_policy(thetas, rewards, policy)
-
-    dreps_s = median_time(dreps_update, 200)
-    cluster_s = median_time(clustering, 200)
-    reps_s = median_time(reps_update, 500)
+    infos = [dreps_update(*problem) for problem in problems]
+    dreps_s = _pooled_median([partial(dreps_update, *problem) for problem in problems], 50)
+    cluster_s = _pooled_median(
+        [
+            partial(cluster_samples, thetas, rewards, policy, n_clusters=6, n_low=4, n_high=1)
+            for policy, thetas, rewards in problems
+        ],
+        50,
+    )
+    reps_s = _pooled_median(
+        [partial(update_policy, thetas, rewards, policy) for policy, thetas, rewards in problems], 100
+    )
     env = MultimodalEnv()
     batch = np.random.default_rng(0).normal(size=(1_000_000, 2))
     eval_s = median_time(lambda: env.evaluate_batch(batch), 5)
+    guards = Counter(info["guard"] for info in infos)
+    print(
+        f"{N_PROBLEMS} batches (seeds 0–{N_PROBLEMS - 1}); clusters per update: "
+        f"{np.mean([i['n_low'] for i in infos]):.1f} repulsive, {np.mean([i['n_high'] for i in infos]):.1f} "
+        f"attractive; guard: {dict(guards)}\n"
+    )
     print("| measurement (N=50, D=20) | median | target |")
     print("|---|---|---|")
     print(f"| DREPS update (clustering + dual + WMLE + guard) | {dreps_s * 1e3:.3f} ms | ≤ 2 ms |")

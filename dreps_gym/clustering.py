@@ -42,72 +42,88 @@ def transformed_value(values: np.ndarray, policy_cov: np.ndarray, rho: float) ->
     The paper adds 1e-9 to the denominator to avoid a division by zero; testing the zero range instead
     keeps ``f`` independent of the rewards' scale.
     """
-    spread = float(np.ptp(values))
+    lowest = float(values.min())
+    spread = float(values.max()) - lowest
     if spread == 0.0:
         return np.zeros_like(values)
-    return rho * np.sqrt(np.trace(policy_cov)) * (values - values.min()) / spread
+    return (rho * float(np.sqrt(policy_cov.trace())) / spread) * (values - lowest)
 
 
 def low_reward_value(rewards: np.ndarray, tau: float) -> np.ndarray:
     """``1/(r̃ + τ)``: decreasing in r, largest for the worst samples, finite for any sign of reward."""
-    spread = float(np.ptp(rewards))
-    normalised = (rewards - rewards.min()) / spread if spread > 0.0 else np.zeros_like(rewards)
+    lowest = float(rewards.min())
+    spread = float(rewards.max()) - lowest
+    normalised = (rewards - lowest) / spread if spread > 0.0 else np.zeros_like(rewards)
     return 1.0 / (normalised + tau)
-
-
-def _squared_error(size: int, sums: np.ndarray, sq_sums: np.ndarray) -> float:
-    """A group's squared error from its size, per-coordinate sums and sums of squares."""
-    return float((sq_sums - sums**2 / size).sum())
 
 
 def var_part_centres(features: np.ndarray, n_clusters: int) -> np.ndarray:
     """Deterministic k-means initialisation by variance partitioning; may return fewer centres.
 
-    Each group keeps its per-coordinate sums and sums of squares (its squared errors per coordinate are
-    ``s₂ − s²/n``); a split gathers one half and gets the other's sums by subtraction.
+    Each group keeps its coordinate sums ``s`` and its total squared norm ``q``, so its squared error
+    is ``q − |s|²/n`` without touching its points; only the group being split is gathered (for its
+    highest-variance coordinate), and the right half's sums follow from the left half's by subtraction.
     """
     squares = features * features
+    norms = squares.sum(axis=1)
     groups = [np.arange(features.shape[0])]
-    sums, sq_sums = [features.sum(axis=0)], [squares.sum(axis=0)]
-    errors = [_squared_error(groups[0].size, sums[0], sq_sums[0])]
+    sums, sq_totals = [features.sum(axis=0)], [float(norms.sum())]
+    errors = [sq_totals[0] - float(sums[0] @ sums[0]) / groups[0].size]
     while len(groups) < n_clusters and max(errors) > 0.0:
         index = errors.index(max(errors))
-        group = groups[index]
-        column = features[group, int(np.argmax(sq_sums[index] - sums[index] ** 2 / group.size))]
+        group, group_sums = groups[index], sums[index]
+        points = features[group]
+        coordinate_errors = squares[group].sum(axis=0) - group_sums * group_sums / group.size
+        column = points[:, int(np.argmax(coordinate_errors))]
         left = column <= column.sum() / group.size
-        if np.count_nonzero(left) in (0, group.size):
+        n_left = int(np.count_nonzero(left))
+        if n_left in (0, group.size):
             errors[index] = 0.0  # identical along every axis that matters: cannot be split
             continue
-        left_group, right_group = group[left], group[~left]
-        left_sums, left_sq_sums = features[left_group].sum(axis=0), squares[left_group].sum(axis=0)
-        right_sums, right_sq_sums = sums[index] - left_sums, sq_sums[index] - left_sq_sums
-        groups[index], sums[index], sq_sums[index] = left_group, left_sums, left_sq_sums
-        errors[index] = _squared_error(left_group.size, left_sums, left_sq_sums)
-        groups.append(right_group)
-        sums.append(right_sums)
-        sq_sums.append(right_sq_sums)
-        errors.append(_squared_error(right_group.size, right_sums, right_sq_sums))
-    return np.stack(sums) / np.array([g.size for g in groups], dtype=np.float64)[:, None]
+        left_sums = points[left].sum(axis=0)
+        left_sq = float(norms[group[left]].sum())
+        halves = (
+            (group[left], left_sums, left_sq),
+            (group[~left], group_sums - left_sums, sq_totals[index] - left_sq),
+        )
+        for position, (part, part_sums, part_sq) in zip((index, len(groups)), halves, strict=True):
+            error = part_sq - float(part_sums @ part_sums) / part.size
+            if position == len(groups):
+                groups.append(part)
+                sums.append(part_sums)
+                sq_totals.append(part_sq)
+                errors.append(error)
+            else:
+                groups[position], sums[position], sq_totals[position], errors[position] = (
+                    part,
+                    part_sums,
+                    part_sq,
+                    error,
+                )
+    return np.array(sums) / np.array([[g.size] for g in groups], dtype=np.float64)
 
 
 def kmeans(features: np.ndarray, n_clusters: int) -> np.ndarray:
     """Lloyd's k-means from the Var-Part centres; returns labels ``0..c'−1`` (c' ≤ c, no empty cluster)."""
     centres = var_part_centres(features, n_clusters)
-    n_centres = centres.shape[0]
+    one_hot = np.eye(centres.shape[0])
     labels = np.full(features.shape[0], -1)
     for _ in range(_MAX_LLOYD_ITER):
         # |x − c|² without the |x|² every centre shares: the nearest centre is the same
         distances = np.einsum("ij,ij->i", centres, centres) - 2.0 * (features @ centres.T)
-        new_labels = np.argmin(distances, axis=1)
-        if np.array_equal(new_labels, labels):
+        new_labels = distances.argmin(axis=1)
+        if (new_labels == labels).all():
             break
         labels = new_labels
-        membership = (labels[:, None] == np.arange(n_centres)).astype(np.float64)
+        membership = one_hot[labels]
         counts = membership.sum(axis=0)
-        occupied = counts > 0
-        centres[occupied] = (membership.T @ features)[occupied] / counts[occupied, None]
-    relabel = np.cumsum(occupied) - 1  # consecutive labels for the occupied centres
-    return relabel[labels]
+        occupied = counts > 0.0
+        centres = np.where(
+            occupied[:, None], membership.T @ features / np.maximum(counts, 1.0)[:, None], centres
+        )
+    if occupied.all():
+        return labels
+    return (occupied.cumsum() - 1)[labels]  # consecutive labels for the occupied centres
 
 
 def two_means_upper(values: np.ndarray) -> np.ndarray:
@@ -116,11 +132,10 @@ def two_means_upper(values: np.ndarray) -> np.ndarray:
     ``values`` are the few cluster averages, so the scan over split points runs in plain Python: numpy's
     per-call overhead would dominate arrays this short.
     """
-    order = np.argsort(values, kind="stable")
-    if values.size <= 1 or np.ptp(values) == 0.0:
+    order = values.argsort(kind="stable")
+    if values.size <= 1 or values.max() == values.min():
         return order
-    centre = float(values.mean())  # centred values: the prefix sums then lose no precision
-    sorted_values = [float(v) - centre for v in values[order]]
+    sorted_values = (values[order] - values.mean()).tolist()  # centred: prefix sums lose no precision
     best_split, best_explained, prefix = 1, -1.0, 0.0
     for split in range(1, values.size):
         prefix += sorted_values[split - 1]

@@ -125,11 +125,13 @@ def _build_dual(
 
 def whitened_precisions(policy: Gaussian, clusters: Sequence[Gaussian]) -> np.ndarray:
     """``A_i = Lᵀ Σ_i⁻¹ L`` per cluster (L the policy's Cholesky factor): its precision in q's frame."""
-    stacked = []
-    for cluster in clusters:
-        half = solve_lower(cluster.chol, policy.chol)
-        stacked.append(half.T @ half)
+    stacked = [_whitened_precision(policy, cluster) for cluster in clusters]
     return np.stack(stacked) if stacked else np.zeros((0, policy.dim, policy.dim))
+
+
+def _whitened_precision(policy: Gaussian, cluster: Gaussian) -> np.ndarray:
+    half = solve_lower(cluster.chol, policy.chol)
+    return half.T @ half
 
 
 def curvature_row(policy: Gaussian, low: Sequence[Gaussian], high: Sequence[Gaussian]) -> np.ndarray:
@@ -151,7 +153,7 @@ def _curvature_entries(
     def extremes(cluster: Gaussian) -> np.ndarray:
         if cluster.chol is policy.chol:
             return np.ones(2)
-        return symmetric_eigenvalues(whitened_precisions(policy, [cluster])[0])[[0, -1]]
+        return symmetric_eigenvalues(_whitened_precision(policy, cluster))[[0, -1]]
 
     sharpest = np.array([extremes(g)[1] for g in low])
     flattest = np.array([extremes(g)[0] for g in high])
@@ -377,8 +379,11 @@ def _solve(
 def _constraint_rows(dual: _Dual, bounds: list[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
     """All constraints as ``rows @ c ≥ offsets``: lower and upper bounds, Λ ≥ δ, the curvature row."""
     size = len(bounds)
-    rows = np.vstack([np.eye(size), -np.eye(size), dual.signs, dual.curvature_row])
-    offsets = np.concatenate([[b[0] for b in bounds], [-b[1] for b in bounds], [LAMBDA_MIN, 0.0]])
+    rows = np.zeros((2 * size + 2, size))
+    rows[:size].flat[:: size + 1] = 1.0
+    rows[size : 2 * size].flat[:: size + 1] = -1.0
+    rows[-2], rows[-1] = dual.signs, dual.curvature_row
+    offsets = np.array([b[0] for b in bounds] + [-b[1] for b in bounds] + [LAMBDA_MIN, 0.0])
     return rows, offsets
 
 
@@ -421,7 +426,7 @@ def _checked_solution(
 
 # ---------------------------------------------------------------------------------------------- update
 def _effective_sample_size(weights: np.ndarray) -> float:
-    return float(1.0 / np.sum(weights**2))
+    return 1.0 / float(weights @ weights)
 
 
 def _fit(thetas: np.ndarray, weights: np.ndarray, policy: Gaussian) -> Gaussian:
@@ -451,10 +456,12 @@ def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple
     mean_step = 1.0 if mean_kl_full <= mean_budget else float(np.sqrt(mean_budget / mean_kl_full))
     cov_budget = bound - mean_step**2 * mean_kl_full
 
+    beta_sum = float(betas.sum())
+
     def cov_kl_and_slope(step: float) -> tuple[float, float]:
         ratio = step * betas
-        value = 0.5 * float((ratio - np.log1p(ratio)).sum())
-        return value, 0.5 * float((betas - betas / (1.0 + ratio)).sum())
+        value = 0.5 * (step * beta_sum - float(np.log1p(ratio).sum()))
+        return value, 0.5 * (beta_sum - float((betas / (1.0 + ratio)).sum()))
 
     cov_step = 1.0
     for _ in range(_INTERPOLATION_STEPS):  # Newton from the right: monotone for a convex increasing KL

@@ -50,7 +50,7 @@ class Gaussian:
         for arr in (mean, cov, chol):
             arr.setflags(write=False)
         self.mean, self.cov, self._chol = mean, cov, chol
-        self._log_det = float(2.0 * np.sum(np.log(np.diagonal(chol))))
+        self._log_det = 2.0 * float(np.log(chol.diagonal()).sum())
 
     # ------------------------------------------------------------------ basic properties
     @property
@@ -79,7 +79,7 @@ class Gaussian:
         """Squared Mahalanobis distances of the rows of ``X`` (shape ``(n, D)``) to the mean."""
         centred = np.atleast_2d(X) - self.mean
         white = solve_lower(self._chol, centred.T)
-        return np.einsum("ij,ij->j", white, white)
+        return (white * white).sum(axis=0)
 
     def logpdf(self, X: np.ndarray) -> np.ndarray | float:
         """Log-density at the rows of ``X``; a float for a single vector of shape ``(D,)``."""
@@ -96,8 +96,9 @@ class Gaussian:
         if other.dim != self.dim:
             raise ValueError(f"other has dimension {other.dim}, expected {self.dim}")
         whitened_chol = solve_lower(other._chol, self._chol)
-        trace_term = float(np.sum(whitened_chol**2))
-        mahalanobis = float(other.mahalanobis_sq(self.mean[None, :])[0])
+        trace_term = float((whitened_chol * whitened_chol).sum())
+        whitened_mean = solve_lower(other._chol, self.mean - other.mean)
+        mahalanobis = float(whitened_mean @ whitened_mean)
         value = 0.5 * (trace_term + mahalanobis - self.dim + other._log_det - self._log_det)
         return max(value, 0.0)
 

@@ -23,8 +23,8 @@ def normalise_rewards(rewards: np.ndarray) -> tuple[np.ndarray, float, float]:
 
     Flat rewards (zero range) give ``r̂ = 0`` and ``scale = 1``.
     """
-    top = float(np.max(rewards))
-    spread = top - float(np.min(rewards))
+    top = float(rewards.max())
+    spread = top - float(rewards.min())
     scale = spread if spread > 0.0 else 1.0
     return (rewards - top) / scale, top, scale
 
@@ -51,30 +51,27 @@ def _dual_slope(log_eta: float, scaled: np.ndarray, log_ratio: np.ndarray, epsil
     top = float(exponents.max())
     shifted = np.exp(exponents - top)
     total = float(shifted.sum())
-    weights = shifted / total
-    mean_reward = float(weights @ scaled)
+    mean_reward = float(shifted @ scaled) / total
     slope = epsilon + top + float(np.log(total / scaled.size)) - mean_reward / eta
     deviation = scaled - mean_reward
-    variance = float(weights @ (deviation * deviation))
+    variance = float(shifted @ (deviation * deviation)) / total
     return slope, variance / eta**2
 
 
 def solve_normalised_eta(scaled: np.ndarray, epsilon: float, log_ratio: np.ndarray) -> float:
     """Minimise h(η̂) for normalised rewards: safeguarded Newton on dh/dη̂ = 0 in log η̂.
 
-    h is convex in η, so dh/dη is increasing and has at most one root; the bracket is kept so each
-    Newton step that leaves it is replaced by bisection. Returns ``inf`` when the rewards are flat or the
-    slope never turns positive (the reward term has no effect: weights are the importance ratios).
+    h is convex in η, so dh/dη is increasing and has at most one root in the bracket ``ETA_BOUNDS``; a
+    Newton step that leaves the current bracket is replaced by bisection. Only then is the slope at the
+    bracket's outer end evaluated (a root beyond it means no root inside): returns ``inf`` when the rewards
+    are flat or the slope never turns positive (the reward term has no effect: weights are the importance
+    ratios), and ``ETA_BOUNDS[0]`` when it is positive already there.
     """
-    low, high = np.log(ETA_BOUNDS[0]), np.log(ETA_BOUNDS[1])
-    if np.ptp(scaled) == 0.0:
+    if scaled.max() == scaled.min():
         return float("inf")
-    slope_high, _ = _dual_slope(high, scaled, log_ratio, epsilon)
-    if slope_high <= 0.0:
-        return float("inf")
-    slope_low, _ = _dual_slope(low, scaled, log_ratio, epsilon)
-    if slope_low >= 0.0:
-        return float(ETA_BOUNDS[0])
+    outer_low, outer_high = float(np.log(ETA_BOUNDS[0])), float(np.log(ETA_BOUNDS[1]))
+    low, high = outer_low, outer_high
+    unchecked = {outer_low, outer_high}
     point = float(np.log(0.1))
     for _ in range(_MAX_ITER):
         slope, curvature = _dual_slope(point, scaled, log_ratio, epsilon)
@@ -87,6 +84,14 @@ def solve_normalised_eta(scaled: np.ndarray, epsilon: float, log_ratio: np.ndarr
         step = slope / curvature if curvature > 1e-12 * abs(slope) else np.inf
         candidate = point - step
         if not low < candidate < high:
+            end = high if candidate >= high else low
+            if end in unchecked:
+                unchecked.discard(end)
+                end_slope, _ = _dual_slope(end, scaled, log_ratio, epsilon)
+                if end == outer_high and end_slope <= 0.0:
+                    return float("inf")
+                if end == outer_low and end_slope >= 0.0:
+                    return float(ETA_BOUNDS[0])
             candidate = 0.5 * (low + high)
         if abs(candidate - point) < 1e-15 * max(1.0, abs(point)):
             point = candidate
