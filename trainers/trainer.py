@@ -607,7 +607,7 @@ class EpisodicTrainer:
     ) -> None:
         """Record every documented tag (``docs/tensorboard.md``) for this update."""
         log = self.logger
-        log.record("rollout/ep_rew_mean", float(rewards.mean()))
+        log.record("rollout/ep_rew_mean", float(rewards.sum()) / rewards.size)
         log.record("rollout/ep_rew_max", float(rewards.max()))
         if self.log_policy_mean:
             log.record("rollout/policy_mean_reward", mean_reward)
@@ -843,8 +843,10 @@ def _check_version(path: Path, text: str) -> None:
 
 def _as_scalar(value: Any) -> float:
     """A logged number: per-cluster multipliers (arrays) are logged as their sum, e.g. nu = Σ nu_i."""
-    if isinstance(value, (float, int)):  # the common case, without numpy's dispatch cost
+    if isinstance(value, (float, int)):  # the common cases, without numpy's dispatch cost
         return float(value)
+    if isinstance(value, np.ndarray):
+        return float(value.sum())
     return float(np.sum(value)) if np.ndim(value) else float(value)
 
 
