@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from dreps_gym import Gaussian, cluster_samples
-from dreps_gym.clustering import kmeans, low_reward_value, transformed_value, two_means_upper
+from dreps_gym.clustering import (
+    kmeans,
+    low_reward_value,
+    transformed_value,
+    two_means_upper,
+    var_part_centres,
+)
 
 
 def test_same_input_same_clusters_and_independent_of_sample_order(batch, policy) -> None:
@@ -87,3 +93,24 @@ def test_repulsors_take_the_policy_covariance_by_default_attractors_their_own(ba
     assert not np.allclose(own_low[0].cov, policy.cov)
     with pytest.raises(ValueError, match="low_shrinkage"):
         cluster_samples(thetas, rewards, policy, 6, 4, 1, low_shrinkage=1.5)
+
+
+def test_two_means_is_the_exact_best_split() -> None:
+    rng = np.random.default_rng(5)
+    for size in range(2, 9):
+        values = rng.normal(size=size) * 10.0 ** rng.integers(-3, 4)
+        ordered = np.sort(values)
+        errors = [
+            ((ordered[:k] - ordered[:k].mean()) ** 2).sum() + ((ordered[k:] - ordered[k:].mean()) ** 2).sum()
+            for k in range(1, size)
+        ]
+        upper = np.sort(values[two_means_upper(values)])
+        np.testing.assert_array_equal(upper, ordered[int(np.argmin(errors)) + 1 :])
+
+
+def test_var_part_centres_split_the_widest_group_at_its_mean() -> None:
+    points = np.array([[0.0, 0.0], [0.0, 1.0], [10.0, 0.0], [10.0, 1.0], [30.0, 0.0], [30.0, 1.0]])
+    centres = var_part_centres(points, 3)
+    expected = [[0.0, 0.5], [10.0, 0.5], [30.0, 0.5]]  # x splits at its mean 40/3, then the left group at 5
+    np.testing.assert_allclose(sorted(centres.tolist()), expected)
+    assert var_part_centres(np.ones((4, 2)), 3).shape == (1, 2)  # identical points: one centre

@@ -7,6 +7,7 @@ import pytest
 from scipy.stats import multivariate_normal
 
 from dreps_gym import Gaussian
+from dreps_gym.gaussian import DEFAULT_EIG_FLOOR, floor_eigenvalues
 
 
 def random_gaussian(rng: np.random.Generator, dim: int) -> Gaussian:
@@ -74,3 +75,14 @@ def test_interpolation_reaches_both_ends() -> None:
     a, b = random_gaussian(rng, 2), random_gaussian(rng, 2)
     np.testing.assert_allclose(a.interpolate(b, 0.0).cov, a.cov)
     np.testing.assert_allclose(a.interpolate(b, 1.0).mean, b.mean)
+
+
+def test_eigenvalue_floor_applies_only_where_needed() -> None:
+    rng = np.random.default_rng(3)
+    basis, _ = np.linalg.qr(rng.standard_normal((4, 4)))
+    cov = (basis * np.array([1e-14, 1e-3, 1.0, 2.0])) @ basis.T
+    floored = floor_eigenvalues(cov, 1e-6)
+    np.testing.assert_allclose(np.linalg.eigvalsh(floored), [1e-6, 1e-3, 1.0, 2.0], rtol=1e-6, atol=1e-12)
+    np.testing.assert_array_equal(floor_eigenvalues(floored, 1e-7), 0.5 * (floored + floored.T))
+    relative = np.linalg.eigvalsh(floor_eigenvalues(cov))
+    assert relative[0] == pytest.approx(DEFAULT_EIG_FLOOR * 2.0, rel=1e-6)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from dreps_gym import reps_dual, reps_weights
+from dreps_gym.reps import ETA_BOUNDS
 
 
 def finite_difference(function, x: float, step: float = 1e-6) -> float:
@@ -62,3 +63,20 @@ def test_flat_rewards_give_importance_weights() -> None:
 def test_bad_input_names_the_argument(rewards, epsilon, log_ratio, message) -> None:
     with pytest.raises(ValueError, match=message):
         reps_weights(rewards, epsilon, log_ratio)
+
+
+def test_a_bound_wider_than_log_n_puts_all_weight_on_the_best_sample(batch) -> None:
+    """KL(d ‖ uniform) ≤ log N always holds, so ε ≥ log N leaves η at its lower bracket end."""
+    _, rewards = batch
+    weights, eta = reps_weights(rewards, 1.5 * np.log(rewards.size))
+    assert eta == pytest.approx(ETA_BOUNDS[0] * np.ptp(rewards))
+    assert weights[np.argmax(rewards)] == pytest.approx(1.0)
+
+
+def test_importance_ratios_too_small_for_the_bound_leave_the_rewards_without_effect(batch) -> None:
+    """If the mean importance ratio is below exp(−ε), dh/dη < 0 for every η: the optimum is η = ∞."""
+    _, rewards = batch
+    log_ratio = np.full(rewards.size, -3.0)
+    weights, eta = reps_weights(rewards, 0.5, log_ratio)
+    assert np.isinf(eta)
+    np.testing.assert_allclose(weights, np.full(rewards.size, 1.0 / rewards.size))
