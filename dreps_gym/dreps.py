@@ -230,13 +230,10 @@ class _Batch:
     epsilon: float
     log_q: np.ndarray
     log_sampling: np.ndarray  # log p
+    log_ratio: np.ndarray  # log q − log p
     scaled: np.ndarray  # rewards normalised to [−1, 0]
     scale: float
     _reps_eta: float | None = None
-
-    @property
-    def log_ratio(self) -> np.ndarray:
-        return self.log_q - self.log_sampling
 
     @property
     def reps_eta(self) -> float:
@@ -252,8 +249,9 @@ def _prepare(
     """A :class:`_Batch` from validated samples (``log_sampling`` is checked here; None: the policy)."""
     log_p = check_log_ratio(log_sampling, rewards.size, "log_sampling")
     log_q = policy.logpdf(thetas)
+    log_p = log_q if log_p is None else log_p
     scaled, _, scale = normalise_rewards(rewards)
-    return _Batch(thetas, policy, epsilon, log_q, log_q if log_p is None else log_p, scaled, scale)
+    return _Batch(thetas, policy, epsilon, log_q, log_p, log_q - log_p, scaled, scale)
 
 
 @dataclass(frozen=True)
