@@ -57,6 +57,11 @@ def low_reward_value(rewards: np.ndarray, tau: float) -> np.ndarray:
     return 1.0 / (normalised + tau)
 
 
+def _squared_error(size: int, sums: np.ndarray, sq_total: float) -> float:
+    """A group's squared error from its size, coordinate sums and total squared norm."""
+    return sq_total - float(sums @ sums) / size
+
+
 def var_part_centres(features: np.ndarray, n_clusters: int) -> np.ndarray:
     """Deterministic k-means initialisation by variance partitioning; may return fewer centres.
 
@@ -68,7 +73,7 @@ def var_part_centres(features: np.ndarray, n_clusters: int) -> np.ndarray:
     norms = squares.sum(axis=1)
     groups = [np.arange(features.shape[0])]
     sums, sq_totals = [features.sum(axis=0)], [float(norms.sum())]
-    errors = [sq_totals[0] - float(sums[0] @ sums[0]) / groups[0].size]
+    errors = [_squared_error(groups[0].size, sums[0], sq_totals[0])]
     while len(groups) < n_clusters and max(errors) > 0.0:
         index = errors.index(max(errors))
         group, group_sums = groups[index], sums[index]
@@ -76,30 +81,18 @@ def var_part_centres(features: np.ndarray, n_clusters: int) -> np.ndarray:
         coordinate_errors = squares[group].sum(axis=0) - group_sums * group_sums / group.size
         column = points[:, int(np.argmax(coordinate_errors))]
         left = column <= column.sum() / group.size
-        n_left = int(np.count_nonzero(left))
-        if n_left in (0, group.size):
+        if np.count_nonzero(left) in (0, group.size):
             errors[index] = 0.0  # identical along every axis that matters: cannot be split
             continue
-        left_sums = points[left].sum(axis=0)
-        left_sq = float(norms[group[left]].sum())
-        halves = (
-            (group[left], left_sums, left_sq),
-            (group[~left], group_sums - left_sums, sq_totals[index] - left_sq),
-        )
-        for position, (part, part_sums, part_sq) in zip((index, len(groups)), halves, strict=True):
-            error = part_sq - float(part_sums @ part_sums) / part.size
-            if position == len(groups):
-                groups.append(part)
-                sums.append(part_sums)
-                sq_totals.append(part_sq)
-                errors.append(error)
-            else:
-                groups[position], sums[position], sq_totals[position], errors[position] = (
-                    part,
-                    part_sums,
-                    part_sq,
-                    error,
-                )
+        left_group, right_group = group[left], group[~left]
+        left_sums, left_sq = points[left].sum(axis=0), float(norms[left_group].sum())
+        right_sums, right_sq = group_sums - left_sums, sq_totals[index] - left_sq
+        groups[index], sums[index], sq_totals[index] = left_group, left_sums, left_sq
+        errors[index] = _squared_error(left_group.size, left_sums, left_sq)
+        groups.append(right_group)
+        sums.append(right_sums)
+        sq_totals.append(right_sq)
+        errors.append(_squared_error(right_group.size, right_sums, right_sq))
     return np.array(sums) / np.array([[g.size] for g in groups], dtype=np.float64)
 
 

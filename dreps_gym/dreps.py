@@ -27,7 +27,7 @@ from scipy.optimize import minimize
 
 from dreps_gym.active_set import minimize_active_set
 from dreps_gym.gaussian import Gaussian
-from dreps_gym.numerics import softmax, solve_lower, symmetric_eigenvalues
+from dreps_gym.numerics import shifted_exp, softmax, solve_lower, symmetric_eigenvalues
 from dreps_gym.reps import normalise_rewards, solve_normalised_eta, weights_at_eta
 from dreps_gym.validation import check_log_ratio, check_non_negative, check_positive, check_samples
 
@@ -77,9 +77,7 @@ class _Dual:
             return np.inf, np.full(size, np.nan), np.full((size, size), np.nan)
         scaled = (self.features @ multipliers + self.rewards) / temperature
         exponents = scaled - self.log_sampling
-        top = float(exponents.max())
-        shifted = np.exp(exponents - top)
-        total = float(shifted.sum())
+        top, shifted, total = shifted_exp(exponents)
         weights = shifted / total
         log_mean = top + float(np.log(total)) - float(np.log(exponents.size))
         value = float(self.linear @ multipliers) + temperature * log_mean

@@ -12,12 +12,20 @@ from scipy.linalg.lapack import dsyevd as _syevd
 from scipy.linalg.lapack import dtrtrs as _trtrs
 
 
+def shifted_exp(values: np.ndarray) -> tuple[float, np.ndarray, float]:
+    """``(m, exp(values − m), Σ exp(values − m))`` with ``m = max values``: the stable core of a
+    log-sum-exp (``m + log Σ``) and a softmax (``exp(values − m)/Σ``), for callers that need both."""
+    top = float(values.max())
+    shifted = np.exp(values - top)
+    return top, shifted, float(shifted.sum())
+
+
 def logsumexp(values: np.ndarray) -> float:
     """``log Σ exp(values)`` computed stably (shifted by the maximum)."""
-    top = float(values.max())
-    if not np.isfinite(top):
-        return top
-    return top + float(np.log(np.exp(values - top).sum()))
+    if not np.isfinite(values.max()):
+        return float(values.max())
+    top, _, total = shifted_exp(values)
+    return top + float(np.log(total))
 
 
 def logsumexp_rows(values: np.ndarray) -> np.ndarray:
@@ -28,8 +36,8 @@ def logsumexp_rows(values: np.ndarray) -> np.ndarray:
 
 def softmax(values: np.ndarray) -> np.ndarray:
     """``exp(values) / Σ exp(values)`` computed stably."""
-    shifted = np.exp(values - values.max())
-    return shifted / shifted.sum()
+    _, shifted, total = shifted_exp(values)
+    return shifted / total
 
 
 def solve_lower(lower: np.ndarray, rhs: np.ndarray) -> np.ndarray:

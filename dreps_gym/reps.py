@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dreps_gym.numerics import logsumexp, softmax
+from dreps_gym.numerics import logsumexp, shifted_exp, softmax
 from dreps_gym.validation import check_log_ratio, check_positive, check_samples
 
 #: Bracket of the normalised temperature η̂ = η / reward range searched by the solver.
@@ -48,9 +48,7 @@ def _dual_slope(log_eta: float, scaled: np.ndarray, log_ratio: np.ndarray, epsil
     """dh/dη at η̂ = exp(log_eta) for normalised rewards, and its derivative in log η̂ (≥ 0: h is convex)."""
     eta = float(np.exp(log_eta))
     exponents = log_ratio + scaled / eta
-    top = float(exponents.max())
-    shifted = np.exp(exponents - top)
-    total = float(shifted.sum())
+    top, shifted, total = shifted_exp(exponents)
     mean_reward = float(shifted @ scaled) / total
     slope = epsilon + top + float(np.log(total / scaled.size)) - mean_reward / eta
     deviation = scaled - mean_reward
