@@ -4,6 +4,10 @@ The DREPS dual has at most a handful of multipliers, an analytic Hessian and onl
 (bounds, Λ ≥ δ, the curvature row). A general-purpose solver spends most of its time in overhead on a
 problem this size; Newton steps restricted to the working set converge in a few iterations, and the
 optimum usually has ν on its floor and ω at zero, which an active set captures exactly.
+
+A gradient or Hessian with inf or NaN entries (the dual overflows when a sample lies absurdly far from
+the policy) ends the solve with ``converged=False`` before it reaches LAPACK, whose least-squares
+routine can loop forever on such input; the caller then falls back.
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from scipy.linalg.lapack import dgesv as _gesv
 Objective = Callable[[np.ndarray], tuple[float, np.ndarray, np.ndarray]]
 _ARMIJO = 1e-4
 _ACTIVE_TOL = 1e-12
+#: The message of a solve stopped by a non-finite gradient or Hessian.
+NON_FINITE = "non-finite gradient or Hessian"
 
 
 def _working_step(
@@ -29,9 +35,13 @@ def _working_step(
     rhs = np.zeros(n + k)
     rhs[:n] = -gradient
     _, _, solution, info = _gesv(system, rhs)  # LAPACK directly: this system is at most ~12 × 12
-    if info != 0 or not np.isfinite(solution).all():
+    if info != 0 or not np.isfinite(solution).all():  # singular: the minimum-norm step (finite input)
         solution = np.linalg.lstsq(system, rhs, rcond=None)[0]
     return solution[:n], solution[n:]
+
+
+def _finite_derivatives(gradient: np.ndarray, hessian: np.ndarray) -> bool:
+    return bool(np.isfinite(gradient).all() and np.isfinite(hessian).all())
 
 
 def minimize_active_set(
@@ -61,6 +71,8 @@ def minimize_active_set(
     working = [int(row) for row in active if row not in released_rows]
     value, gradient, curvature = objective(point)
     for _ in range(max_iter):
+        if not _finite_derivatives(gradient, curvature):
+            return point, False, NON_FINITE
         curvature = curvature.copy()
         curvature.flat[:: point.size + 1] += 1e-12 * max(1.0, float(np.trace(curvature)))
         step, multipliers = _working_step(curvature, gradient, rows[working])

@@ -16,13 +16,17 @@ from typing import Literal
 
 import numpy as np
 
-from dreps_gym.gaussian import Gaussian
-from dreps_gym.validation import check_count, check_positive, check_samples
+from dreps_gym.gaussian import Gaussian, floor_eigenvalues, within_reach
+from dreps_gym.numerics import all_finite, within_range
+from dreps_gym.validation import check_count, check_fraction, check_positive, check_samples
 
 Selection = Literal["two-means", "fixed"]
 _MAX_LLOYD_ITER = 100
 #: Clusters with fewer members are dropped: one sample says nothing about a region.
 MIN_MEMBERS = 2
+#: Least weight of the policy's covariance in a cluster's (``low_shrinkage=0`` included): a cluster of
+#: ≤ D members has a singular sample covariance, and a repulsor must stay a proper Gaussian.
+MIN_SHRINKAGE = 1e-3
 
 
 class ClusterGaussian(Gaussian):
@@ -42,8 +46,8 @@ def transformed_value(values: np.ndarray, policy_cov: np.ndarray, rho: float) ->
     The paper adds 1e-9 to the denominator to avoid a division by zero; testing the zero range instead
     keeps ``f`` independent of the rewards' scale.
     """
-    lowest = float(values.min())
-    spread = float(values.max()) - lowest
+    values, lowest, highest, _ = within_range(values)
+    spread = highest - lowest
     if spread == 0.0:
         return np.zeros_like(values)
     return (rho * float(np.sqrt(policy_cov.trace())) / spread) * (values - lowest)
@@ -51,8 +55,8 @@ def transformed_value(values: np.ndarray, policy_cov: np.ndarray, rho: float) ->
 
 def low_reward_value(rewards: np.ndarray, tau: float) -> np.ndarray:
     """``1/(r̃ + τ)``: decreasing in r, largest for the worst samples, finite for any sign of reward."""
-    lowest = float(rewards.min())
-    spread = float(rewards.max()) - lowest
+    rewards, lowest, highest, _ = within_range(rewards)
+    spread = highest - lowest
     normalised = (rewards - lowest) / spread if spread > 0.0 else np.zeros_like(rewards)
     return 1.0 / (normalised + tau)
 
@@ -151,7 +155,11 @@ def _fit_cluster(
 
     The shrinkage keeps a cluster with fewer effective members than dimensions well conditioned (never
     singular) while leaving a large cluster essentially its own covariance. A fixed ``shrinkage`` in
-    [0, 1] overrides that rule (1: the cluster takes the policy's covariance, only its mean is its own).
+    [0, 1] overrides that rule (1: the cluster takes the policy's covariance, only its mean is its own);
+    it is raised to at least :data:`MIN_SHRINKAGE`, so that even ``0`` gives a cluster of ≤ D members a
+    covariance whose whitened eigenvalues are ≥ MIN_SHRINKAGE (positive definite, conditioned at most
+    1/MIN_SHRINKAGE times worse than the policy's). The result's eigenvalues are also floored relative
+    to its largest (:func:`floor_eigenvalues`), which only matters for members at extreme scales.
     """
     member_weights = weights[members]
     if not member_weights.sum() > 0.0:
@@ -161,13 +169,15 @@ def _fit_cluster(
     mean = member_weights @ points
     mean_reward = float(rewards[members].mean())
     n_eff = 1.0 / float(member_weights @ member_weights)
-    shrink = policy.dim / (n_eff + policy.dim) if shrinkage is None else shrinkage
+    shrink = policy.dim / (n_eff + policy.dim) if shrinkage is None else max(shrinkage, MIN_SHRINKAGE)
     if shrink == 1.0:  # the policy's own (frozen) covariance and factor: nothing to recompute
         cluster = ClusterGaussian._from_arrays(mean, policy.cov, policy.chol)
     else:
         centred = points - mean
-        cov = (centred * member_weights[:, None]).T @ centred
-        cluster = ClusterGaussian._from_arrays(mean, (1.0 - shrink) * cov + shrink * policy.cov)
+        cov = (1.0 - shrink) * ((centred * member_weights[:, None]).T @ centred) + shrink * policy.cov
+        if not all_finite(cov):
+            raise ValueError("thetas: a cluster's covariance overflows float64")
+        cluster = ClusterGaussian._from_arrays(mean, floor_eigenvalues(cov))
     cluster.members, cluster.mean_reward = members, mean_reward
     return cluster
 
@@ -225,14 +235,15 @@ def cluster_samples(
     attractors' rule, D/(n_eff + D).
     """
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
+    within_reach(policy, thetas)
     n_clusters = check_count(n_clusters, "n_clusters", 1)
     n_low, n_high = check_count(n_low, "n_low"), check_count(n_high, "n_high")
     rho = 10.0 / policy.dim if rho is None else check_positive(rho, "rho")
     tau = check_positive(tau, "tau")
     if selection not in ("two-means", "fixed"):
         raise ValueError(f"selection must be 'two-means' or 'fixed', got {selection!r}")
-    if low_shrinkage is not None and not 0.0 <= float(low_shrinkage) <= 1.0:
-        raise ValueError(f"low_shrinkage must be in [0, 1] or None, got {low_shrinkage!r}")
+    if low_shrinkage is not None:
+        low_shrinkage = check_fraction(low_shrinkage, "low_shrinkage")
     low_values = low_reward_value(rewards, tau)
     low = select_clusters(
         thetas, rewards, low_values, policy, n_clusters, n_low, rho, selection, low_shrinkage

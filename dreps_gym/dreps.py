@@ -25,11 +25,17 @@ from typing import Any, Literal
 import numpy as np
 from scipy.optimize import minimize
 
-from dreps_gym.active_set import minimize_active_set
-from dreps_gym.gaussian import Gaussian
+from dreps_gym.active_set import NON_FINITE, minimize_active_set
+from dreps_gym.gaussian import Gaussian, within_reach
 from dreps_gym.numerics import shifted_exp, softmax, solve_lower, symmetric_eigenvalues
 from dreps_gym.reps import normalise_rewards, solve_normalised_eta, weights_at_eta
-from dreps_gym.validation import check_log_ratio, check_non_negative, check_positive, check_samples
+from dreps_gym.validation import (
+    check_count,
+    check_log_ratio,
+    check_non_negative,
+    check_positive,
+    check_samples,
+)
 
 NuSplit = Literal["paper", "equal"]
 #: Smallest admissible Λ = η + ω − ν, in normalised reward units.
@@ -46,6 +52,8 @@ CURVATURE_MARGIN = 0.9
 KL_TOLERANCE = 0.1
 MAX_BACKTRACKS = 4
 _INTERPOLATION_STEPS = 100
+#: The covariance step aims this far (relatively) under its KL budget, so Newton stops on the safe side.
+_INTERPOLATION_MARGIN = 1e-9
 #: Largest share of the KL bound the mean may take when the guard interpolates (the covariance gets the rest).
 MEAN_SHARE = 0.3
 
@@ -198,7 +206,10 @@ def split_nu_min(nu_min: float | Sequence[float], low: Sequence[Gaussian], rule:
     """
     n_low = len(low)
     if np.ndim(nu_min) == 1:
-        values = np.asarray(nu_min, dtype=np.float64)
+        try:
+            values = np.asarray(nu_min, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"nu_min must be a number or {n_low} non-negative numbers, got {nu_min!r}") from None
         if values.shape != (n_low,) or np.any(values < 0) or not np.all(np.isfinite(values)):
             raise ValueError(f"nu_min must be a number or {n_low} non-negative numbers, got {nu_min!r}")
         return values
@@ -211,6 +222,18 @@ def split_nu_min(nu_min: float | Sequence[float], low: Sequence[Gaussian], rule:
     use_paper_rule = rule == "paper" and np.all(rewards > 0.0)
     shares = 1.0 / np.sqrt(rewards) if use_paper_rule else np.ones(n_low)
     return total * shares / shares.sum()
+
+
+def check_clusters(clusters: object, name: str, dim: int) -> list[Gaussian]:
+    """``clusters`` as a list of Gaussians of dimension ``dim`` (a ValueError naming ``name`` otherwise)."""
+    if clusters is None or isinstance(clusters, (Gaussian, str, bytes)) or not isinstance(clusters, Sequence):
+        raise ValueError(f"{name} must be a sequence of Gaussian clusters, got {type(clusters).__name__}")
+    for index, cluster in enumerate(clusters):
+        if not isinstance(cluster, Gaussian):
+            raise ValueError(f"{name}[{index}] must be a Gaussian, got {type(cluster).__name__}")
+        if cluster.dim != dim:
+            raise ValueError(f"{name}[{index}] has dimension {cluster.dim}, expected the policy's {dim}")
+    return list(clusters)
 
 
 def _cluster_log_densities(thetas: np.ndarray, clusters: Sequence[Gaussian]) -> np.ndarray:
@@ -245,8 +268,8 @@ def _prepare(
     thetas: np.ndarray, rewards: np.ndarray, policy: Gaussian, epsilon: float, log_sampling: object
 ) -> _Batch:
     """A :class:`_Batch` from validated samples (``log_sampling`` is checked here; None: the policy)."""
+    log_q = within_reach(policy, thetas)
     log_p = check_log_ratio(log_sampling, rewards.size, "log_sampling")
-    log_q = policy.logpdf(thetas)
     log_p = log_q if log_p is None else log_p
     scaled, _, scale = normalise_rewards(rewards)
     return _Batch(thetas, policy, epsilon, log_q, log_p, log_q - log_p, scaled, scale)
@@ -299,6 +322,7 @@ def dreps_weights(
     With no clusters this is exactly :func:`dreps_gym.reps_weights` (the dual reduces to REPS').
     """
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
+    low, high = check_clusters(low, "low", policy.dim), check_clusters(high, "high", policy.dim)
     epsilon = check_positive(epsilon, "epsilon")
     xi, chi = check_non_negative(xi, "xi"), check_non_negative(chi, "chi")
     nu_floor = split_nu_min(nu_min, low, nu_split)
@@ -334,12 +358,19 @@ def _batch_weights(
         return weights, {**info, "success": False, "message": message}
     info = {
         "eta": float(multipliers[0]) * batch.scale,
-        "nu": multipliers[1 : 1 + n_low] * batch.scale,
-        "omega": multipliers[1 + n_low :] * batch.scale,
+        "nu": _in_reward_units(multipliers[1 : 1 + n_low], batch.scale),
+        "omega": _in_reward_units(multipliers[1 + n_low :], batch.scale),
         "success": success,
         "message": message,
     }
     return dual.weights(multipliers), info
+
+
+def _in_reward_units(multipliers: np.ndarray, scale: float) -> np.ndarray:
+    """Normalised multipliers times the reward range; a zero stays zero when the range overflowed."""
+    if np.isfinite(scale):
+        return multipliers * scale
+    return np.where(multipliers > 0.0, np.inf, 0.0)
 
 
 def _solve(
@@ -347,7 +378,8 @@ def _solve(
 ) -> tuple[np.ndarray | None, bool, str]:
     """Minimise the normalised dual under the bounds, Λ ≥ LAMBDA_MIN and the curvature row.
 
-    Active-set Newton (:mod:`dreps_gym.active_set`) first; SLSQP if it does not converge.
+    Active-set Newton (:mod:`dreps_gym.active_set`) first; SLSQP if it does not converge, unless the
+    dual's derivatives overflowed (no solver can use them): then the caller falls back to REPS' weights.
 
     Starts from REPS' normalised temperature ``eta_reps`` (shifted so that Λ equals it), ν at its floor
     and ω at zero. Returns ``(None, False, reason)`` when no finite point comes out.
@@ -364,6 +396,8 @@ def _solve(
     point, success, message = minimize_active_set(
         dual.evaluate, start, rows, offsets, released=attractor_rows
     )
+    if message == NON_FINITE:
+        return None, False, f"dual solver stopped: {NON_FINITE}"
     if not success:  # a robust general-purpose solver as the second opinion
         try:
             point, success, message = _solve_slsqp(dual, start, bounds)
@@ -429,7 +463,7 @@ def _fit(thetas: np.ndarray, weights: np.ndarray, policy: Gaussian) -> Gaussian:
     """WMLE with an eigenvalue floor tied to the old policy's scale (its mean variance), so degenerate
     weights stay PD."""
     floor = 1e-12 * float(np.trace(policy.cov)) / policy.dim
-    return Gaussian._fit_arrays(thetas, weights, min_eig=floor)
+    return Gaussian._fit_arrays(thetas, weights, min_eig=floor, name="thetas")
 
 
 def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple[Gaussian, float]:
@@ -441,16 +475,19 @@ def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple
     takes up to :data:`MEAN_SHARE` of the bound (all of its step if that fits), the covariance what is
     left. A noisy
     covariance fit — few samples for many parameters — then cannot stall the mean, which a common step
-    would. Each part is monotone in its step; the covariance step is found by Newton's method from 1.
+    would. Each part is monotone in its step; the covariance step is found by Newton's method from 1,
+    aimed a hair under its budget so that it stops on the safe side. The closed-form split is exact
+    only in real arithmetic, so :func:`_land_under` checks the result with :meth:`Gaussian.kl`.
     """
     whiten = old.chol
     delta = solve_lower(whiten, new.mean - old.mean)
     half = solve_lower(whiten, new.cov - old.cov)
-    betas = symmetric_eigenvalues(solve_lower(whiten, half.T))
+    betas = symmetric_eigenvalues(solve_lower(whiten, half.T), "the whitened covariance change")
     mean_kl_full = 0.5 * float(delta @ delta)
     mean_budget = MEAN_SHARE * bound
     mean_step = 1.0 if mean_kl_full <= mean_budget else float(np.sqrt(mean_budget / mean_kl_full))
     cov_budget = bound - mean_step**2 * mean_kl_full
+    target = cov_budget * (1.0 - _INTERPOLATION_MARGIN)
 
     beta_sum = float(betas.sum())
 
@@ -462,14 +499,31 @@ def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple
     cov_step = 1.0
     for _ in range(_INTERPOLATION_STEPS):  # Newton from the right: monotone for a convex increasing KL
         value, slope = cov_kl_and_slope(cov_step)
-        if value <= cov_budget * (1.0 + 1e-9):
+        if value <= cov_budget:
             break
-        cov_step = max(cov_step - (value - cov_budget) / slope, 0.0) if slope > 0.0 else 0.0
+        cov_step = max(cov_step - (value - target) / slope, 0.0) if slope > 0.0 else 0.0
     else:
         cov_step = 0.0
-    mean = old.mean + mean_step * (new.mean - old.mean)
-    cov = old.cov + cov_step * (new.cov - old.cov)
-    return Gaussian._from_arrays(mean, cov), cov_step
+    return _land_under(old, new, mean_step, cov_step, bound)
+
+
+def _land_under(
+    old: Gaussian, new: Gaussian, mean_step: float, cov_step: float, bound: float
+) -> tuple[Gaussian, float]:
+    """The interpolated policy at these steps, both halved until its computed KL from old is ≤ bound.
+
+    Rounding (the mean is stored to float64, the split KL formula is evaluated in floating point) can
+    leave the first candidate a few ulps over the bound; halving restores it, and if 60 halvings do not
+    (a mean move of one ulp already costs too much) the old policy itself (KL 0) is returned.
+    """
+    for _ in range(60):
+        mean = old.mean + mean_step * (new.mean - old.mean)
+        cov = old.cov + cov_step * (new.cov - old.cov)
+        candidate = Gaussian._from_arrays(mean, cov)
+        if candidate.kl(old) <= bound:
+            return candidate, cov_step
+        mean_step, cov_step = 0.5 * mean_step, 0.5 * cov_step
+    return old, 0.0
 
 
 def _sample_limited(attempt: Callable[[float, bool, bool], _Attempt], bound: float) -> bool:
@@ -523,9 +577,11 @@ def update_policy(
       exists; ``info["interpolation"]`` is the covariance's step.
     """
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
+    low, high = check_clusters(low, "low", policy.dim), check_clusters(high, "high", policy.dim)
     epsilon = check_positive(epsilon, "epsilon")
     xi, chi = check_non_negative(xi, "xi"), check_non_negative(chi, "chi")
     bound = epsilon * (1.0 + check_non_negative(kl_tolerance, "kl_tolerance"))
+    max_backtracks = check_count(max_backtracks, "max_backtracks")
     nu_floor = split_nu_min(nu_min, low, nu_split)
     batch = _prepare(thetas, rewards, policy, epsilon, log_sampling)
     clusters = _Clusters.of(batch, low, high)

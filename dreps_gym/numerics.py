@@ -1,7 +1,9 @@
-"""Log-sum-exp and softmax for 1-D arrays, without scipy's array-API dispatch.
+"""Log-sum-exp, softmax and thin LAPACK wrappers for the small arrays of the core.
 
 The duals call these hundreds of times per update on arrays of a few hundred entries, where scipy's
-generic versions spend more time dispatching than computing.
+generic versions spend more time dispatching than computing. Every wrapper around an iterative LAPACK
+routine (eigenvalues, least squares) checks its input is finite first: those routines may loop forever
+on inf or NaN, inside LAPACK where no signal interrupts them.
 """
 
 from __future__ import annotations
@@ -18,6 +20,20 @@ def shifted_exp(values: np.ndarray) -> tuple[float, np.ndarray, float]:
     top = float(values.max())
     shifted = np.exp(values - top)
     return top, shifted, float(shifted.sum())
+
+
+def within_range(values: np.ndarray) -> tuple[np.ndarray, float, float, float]:
+    """``(v, min v, max v, factor)`` with ``values = factor · v`` and ``max v − min v`` finite.
+
+    ``factor`` is 1 (and ``v`` is ``values`` itself) unless the range of ``values`` overflows float64
+    (rewards of ±1.7e308), in which case ``v = values / max|values|``: the callers normalise by the
+    range, and an infinite range would turn every normalised value into 0 or NaN.
+    """
+    lowest, highest = float(values.min()), float(values.max())
+    if np.isfinite(highest - lowest):
+        return values, lowest, highest, 1.0
+    factor = max(abs(lowest), abs(highest))
+    return values / factor, lowest / factor, highest / factor, factor
 
 
 def logsumexp(values: np.ndarray) -> float:
@@ -65,12 +81,31 @@ def cholesky_lower(matrix: np.ndarray) -> np.ndarray | None:
     return factor
 
 
-def symmetric_eigenvalues(matrix: np.ndarray) -> np.ndarray:
+def all_finite(array: np.ndarray) -> bool:
+    """True when no entry is inf or NaN (the sum of a finite array may overflow, so test the entries)."""
+    return bool(np.isfinite(array).all())
+
+
+def require_finite(matrix: np.ndarray, what: str) -> None:
+    """Refuse a non-finite ``matrix`` before it reaches an iterative LAPACK routine that could hang."""
+    if not all_finite(matrix):
+        raise ValueError(f"{what} is not finite (inf or NaN): the inputs are beyond float64's range")
+
+
+def symmetric_eigenvalues(matrix: np.ndarray, what: str = "matrix") -> np.ndarray:
     """Ascending eigenvalues of a symmetric matrix, through LAPACK's ``syevd`` (numpy's if it fails).
 
-    Twice as fast as ``numpy.linalg.eigvalsh`` at 20 × 20, for the same reason as above.
+    Twice as fast as ``numpy.linalg.eigvalsh`` at 20 × 20, for the same reason as above. A non-finite
+    ``matrix`` raises ``ValueError`` (naming ``what``) instead of reaching LAPACK.
     """
+    require_finite(matrix, what)
     eigenvalues, _, info = _syevd(matrix, compute_v=0, lower=1)
     if info != 0:
         return np.linalg.eigvalsh(matrix)
     return eigenvalues
+
+
+def symmetric_eigh(matrix: np.ndarray, what: str = "matrix") -> tuple[np.ndarray, np.ndarray]:
+    """Ascending eigenvalues and eigenvectors of a symmetric matrix, after the finiteness check."""
+    require_finite(matrix, what)
+    return np.linalg.eigh(matrix)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dreps_gym.numerics import logsumexp, shifted_exp, softmax
+from dreps_gym.numerics import logsumexp, shifted_exp, softmax, within_range
 from dreps_gym.validation import check_log_ratio, check_positive, check_samples
 
 #: Bracket of the normalised temperature η̂ = η / reward range searched by the solver.
@@ -21,12 +21,13 @@ _MAX_ITER = 200
 def normalise_rewards(rewards: np.ndarray) -> tuple[np.ndarray, float, float]:
     """Return ``(r̂, offset, scale)`` with ``r = offset + scale · r̂``, ``max r̂ = 0``, ``min r̂ = −1``.
 
-    Flat rewards (zero range) give ``r̂ = 0`` and ``scale = 1``.
+    Flat rewards (zero range) give ``r̂ = 0`` and ``scale = 1``. A range beyond float64 is normalised
+    without overflow (``r̂`` stays exact to rounding); its ``scale`` is then ``inf``.
     """
-    top = float(rewards.max())
-    spread = top - float(rewards.min())
+    values, lowest, top, factor = within_range(rewards)
+    spread = top - lowest
     scale = spread if spread > 0.0 else 1.0
-    return (rewards - top) / scale, top, scale
+    return (values - top) / scale, top * factor, scale * factor
 
 
 def reps_dual(
@@ -104,7 +105,8 @@ def reps_weights(
     """REPS sample weights and temperature: ``(weights summing to 1, eta in reward units)``.
 
     ``log_ratio[k] = log q(θ_k) − log p(θ_k)`` corrects for samples drawn from another density p (reused
-    rollouts); None means fresh samples from q. ``eta`` is ``inf`` for flat rewards.
+    rollouts); None means fresh samples from q. ``eta`` is ``inf`` for flat rewards, and when the
+    temperature in reward units exceeds float64 (a reward range beyond it; the weights are still exact).
     """
     rewards = np.asarray(rewards, dtype=np.float64)
     _, rewards = check_samples(np.zeros((rewards.size, 1)), rewards)

@@ -77,9 +77,20 @@ def check_log_ratio(value: object | None, n: int, name: str) -> np.ndarray | Non
     return arr
 
 
+def as_number(value: object, name: str) -> float:
+    """``value`` as a float; anything but a real number (None, a string, a list, a bool) is refused.
+
+    ``float()`` alone would accept ``"1.5"`` and ``True`` and, for other input, raise an error that
+    does not say which argument was wrong.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+    return float(value)
+
+
 def check_positive(value: float, name: str) -> float:
     """A finite, strictly positive float."""
-    number = float(value)
+    number = as_number(value, name)
     if not np.isfinite(number) or number <= 0.0:
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     return number
@@ -87,14 +98,35 @@ def check_positive(value: float, name: str) -> float:
 
 def check_non_negative(value: float, name: str) -> float:
     """A finite float ≥ 0."""
-    number = float(value)
+    number = as_number(value, name)
     if not np.isfinite(number) or number < 0.0:
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
     return number
 
 
+def check_fraction(value: float, name: str) -> float:
+    """A float in [0, 1]."""
+    number = as_number(value, name)
+    if not 0.0 <= number <= 1.0:  # NaN fails too
+        raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
+    return number
+
+
+def check_seed(value: object, name: str = "seed") -> int | None:
+    """None or an integer ≥ 0, what ``numpy.random.default_rng`` accepts as a reproducible seed."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be None or an integer >= 0, got {type(value).__name__} {value!r}")
+    if value < 0:
+        raise ValueError(f"{name} must be None or an integer >= 0, got {value!r}")
+    return int(value)
+
+
 def check_count(value: int, name: str, minimum: int = 0) -> int:
-    """An integer ≥ ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+    """An integer ≥ ``minimum`` (a float such as 2.5 or 2.0 is refused: counts are not rounded)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {type(value).__name__} {value!r}")
+    if value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from dreps_gym import Gaussian
+from dreps_gym.validation import check_seed
 
 #: What ``get_state`` returns: JSON-serialisable data, and named numpy arrays.
 StrategyState = tuple[dict[str, Any], dict[str, np.ndarray]]
@@ -30,7 +31,7 @@ class Strategy(abc.ABC):
 
     def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None) -> None:
         self._policy = Gaussian(mean, cov)
-        self._rng = np.random.default_rng(seed)
+        self._rng = np.random.default_rng(check_seed(seed))
         self.n_updates = 0
 
     # ------------------------------------------------------------------ the search distribution
@@ -54,7 +55,7 @@ class Strategy(abc.ABC):
     # ------------------------------------------------------------------ ask / tell
     def ask(self, n: int) -> np.ndarray:
         """Draw ``n`` parameter vectors, shape ``(n, D)``, from the current policy."""
-        if not isinstance(n, (int, np.integer)) or n < 1:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"n must be a positive integer, got {n!r}")
         return self.policy.sample(int(n), self._rng)
 

@@ -18,7 +18,13 @@ import numpy as np
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS
 from dreps_gym.numerics import logsumexp_rows
-from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
+from dreps_gym.validation import (
+    check_count,
+    check_fraction,
+    check_non_negative,
+    check_positive,
+    check_samples,
+)
 from trainers.base_strategy import Strategy, StrategyState
 from trainers.cmaes import CMAES
 
@@ -176,6 +182,11 @@ class DREPS(REPS):
         params["chi"] = (
             2.0 * params["epsilon"] if params["chi"] is None else check_non_negative(params["chi"], "chi")
         )
+        if np.ndim(params["nu_min"]) != 0:
+            raise ValueError(
+                "nu_min must be one number on a strategy (its clusters change every update, so per-cluster"
+                f" values cannot be given), got {params['nu_min']!r}"
+            )
         params["nu_min"] = check_non_negative(params["nu_min"], "nu_min")
         for key in ("n_low", "n_high", "max_backtracks"):
             params[key] = check_count(params[key], key)
@@ -185,8 +196,8 @@ class DREPS(REPS):
         params["tau"] = check_positive(params["tau"], "tau")
         if params["selection"] not in ("two-means", "fixed"):
             raise ValueError(f"selection must be 'two-means' or 'fixed', got {params['selection']!r}")
-        if params["low_shrinkage"] is not None and not 0.0 <= float(params["low_shrinkage"]) <= 1.0:
-            raise ValueError(f"low_shrinkage must be in [0, 1] or None, got {params['low_shrinkage']!r}")
+        if params["low_shrinkage"] is not None:
+            params["low_shrinkage"] = check_fraction(params["low_shrinkage"], "low_shrinkage")
         if params["nu_split"] not in ("paper", "equal"):
             raise ValueError(f"nu_split must be 'paper' or 'equal', got {params['nu_split']!r}")
         return params
