@@ -206,12 +206,13 @@ def split_nu_min(nu_min: float | Sequence[float], low: Sequence[Gaussian], rule:
     """
     n_low = len(low)
     if np.ndim(nu_min) == 1:
+        message = f"nu_min must be a number or {n_low} non-negative numbers, got {nu_min!r}"
         try:
             values = np.asarray(nu_min, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"nu_min must be a number or {n_low} non-negative numbers, got {nu_min!r}") from None
+            raise ValueError(message) from None
         if values.shape != (n_low,) or np.any(values < 0) or not np.all(np.isfinite(values)):
-            raise ValueError(f"nu_min must be a number or {n_low} non-negative numbers, got {nu_min!r}")
+            raise ValueError(message)
         return values
     total = check_non_negative(nu_min, "nu_min")
     if n_low == 0:
