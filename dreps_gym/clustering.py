@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 
 from dreps_gym.gaussian import Gaussian, floor_eigenvalues, within_reach
-from dreps_gym.numerics import all_finite, within_range
+from dreps_gym.numerics import all_finite, mean_of, within_range
 from dreps_gym.validation import check_count, check_fraction, check_positive, check_samples
 
 Selection = Literal["two-means", "fixed"]
@@ -167,7 +167,7 @@ def _fit_cluster(
     member_weights = member_weights / member_weights.sum()
     points = thetas[members]
     mean = member_weights @ points
-    mean_reward = float(rewards[members].mean())
+    mean_reward = mean_of(rewards[members])
     n_eff = 1.0 / float(member_weights @ member_weights)
     shrink = policy.dim / (n_eff + policy.dim) if shrinkage is None else max(shrinkage, MIN_SHRINKAGE)
     if shrink == 1.0:  # the policy's own (frozen) covariance and factor: nothing to recompute

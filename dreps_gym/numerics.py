@@ -36,6 +36,16 @@ def within_range(values: np.ndarray) -> tuple[np.ndarray, float, float, float]:
     return values / factor, lowest / factor, highest / factor, factor
 
 
+def mean_of(values: np.ndarray) -> float:
+    """The mean of ``values``, also when their sum overflows float64 (then computed on scaled values)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        mean = float(values.mean())
+    if np.isfinite(mean):
+        return mean
+    factor = float(np.abs(values).max())
+    return float((values / factor).mean()) * factor
+
+
 def logsumexp(values: np.ndarray) -> float:
     """``log Σ exp(values)`` computed stably (shifted by the maximum)."""
     if not np.isfinite(values.max()):

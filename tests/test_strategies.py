@@ -118,3 +118,31 @@ def test_bad_names_covariances_and_batches_are_refused() -> None:
     with pytest.raises(ValueError, match="n must be a positive integer"):
         strategy.ask(0)
     assert strategy.n_updates == 0 and np.array_equal(strategy.mean, np.zeros(2))
+
+
+def test_random_search_mean_starts_at_the_initial_mean_and_only_improves() -> None:
+    """Issue 11.3: the reported mean is the best evaluated point, the initial mean included."""
+    start = np.array([0.3, -0.2])
+    strategy = make_strategy("random", start, np.eye(2), seed=0)
+
+    def peaked(thetas: np.ndarray) -> np.ndarray:  # the initial mean is the optimum
+        return -np.sum((np.atleast_2d(thetas) - start) ** 2, axis=1)
+
+    first = strategy.ask(10)
+    np.testing.assert_array_equal(first[0], start)
+    assert np.all(first[1:] != start)
+    strategy.tell(first, peaked(first))
+    for _ in range(5):
+        thetas = strategy.ask(10)
+        assert not np.any(np.all(thetas == start, axis=1))  # the mean is evaluated once, not every batch
+        strategy.tell(thetas, peaked(thetas))
+    np.testing.assert_array_equal(strategy.mean, start)
+
+    shifted = make_strategy("random", start, np.eye(2), seed=0)
+    history = []
+    for _ in range(6):
+        thetas = shifted.ask(10)
+        shifted.tell(thetas, peaked(thetas - 1.0))
+        history.append(float(peaked(shifted.mean - 1.0)[0]))
+    assert history == sorted(history) and history[0] >= float(peaked(start - 1.0)[0])
+    assert not np.array_equal(shifted.mean, start)

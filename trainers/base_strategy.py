@@ -23,6 +23,13 @@ from dreps_gym.validation import check_seed
 StrategyState = tuple[dict[str, Any], dict[str, np.ndarray]]
 
 
+def check_population(n: object) -> int:
+    """The ``n`` of ``ask(n)``: a positive integer."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    return int(n)
+
+
 class Strategy(abc.ABC):
     """Base class of every strategy: a search distribution plus an ask/tell loop. Rewards are maximised."""
 
@@ -55,9 +62,7 @@ class Strategy(abc.ABC):
     # ------------------------------------------------------------------ ask / tell
     def ask(self, n: int) -> np.ndarray:
         """Draw ``n`` parameter vectors, shape ``(n, D)``, from the current policy."""
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"n must be a positive integer, got {n!r}")
-        return self.policy.sample(int(n), self._rng)
+        return self.policy.sample(check_population(n), self._rng)
 
     @abc.abstractmethod
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:

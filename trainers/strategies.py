@@ -17,7 +17,7 @@ import numpy as np
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS
-from dreps_gym.numerics import logsumexp_rows
+from dreps_gym.numerics import logsumexp_rows, mean_of
 from dreps_gym.validation import (
     check_count,
     check_fraction,
@@ -25,7 +25,7 @@ from dreps_gym.validation import (
     check_positive,
     check_samples,
 )
-from trainers.base_strategy import Strategy, StrategyState
+from trainers.base_strategy import Strategy, StrategyState, check_population
 from trainers.cmaes import CMAES
 
 REUSE_WEIGHTINGS = ("mixture", "none")
@@ -85,7 +85,7 @@ class REPS(Strategy):
         self._keep_recent(all_thetas, all_rewards, all_batches)
         info.update(
             n_samples=len(all_rewards),
-            reward_mean=float(rewards.mean()),
+            reward_mean=mean_of(rewards),
             reward_max=float(rewards.max()),
         )
         return info
@@ -250,6 +250,12 @@ class RandomSearch(Strategy):
 
     The floor any learning strategy must beat on a budget: same sampling, no learning. The policy's
     covariance stays the initial one.
+
+    The reported mean is the best *evaluated* point, and the initial mean is one of them: until the
+    first ``tell``, every ``ask`` returns the initial mean itself as its first row (the others are
+    random), so its reward is measured within the budget like any sample's, and the mean only moves to
+    a sample that beats it. Ask/tell stay pure (the strategy never evaluates anything) and the mean can
+    never end worse than the demonstration it started from.
     """
 
     name = "random"
@@ -264,10 +270,13 @@ class RandomSearch(Strategy):
         self.best_reward = -np.inf
 
     def ask(self, n: int) -> np.ndarray:
-        super().ask(n)  # validates n
-        return self._sampling.sample(int(n), self._rng)
+        thetas = self._sampling.sample(check_population(n), self._rng)
+        if self.n_updates == 0:
+            thetas[0] = self._sampling.mean
+        return thetas
 
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
+        """Keep the best evaluated θ; the initial mean counts once it is among ``thetas`` (see above)."""
         thetas, rewards = check_samples(thetas, rewards, self.dim)
         old_policy = self.policy
         best = int(np.argmax(rewards))
@@ -279,7 +288,7 @@ class RandomSearch(Strategy):
             "kl": self.policy.kl(old_policy),
             "entropy": self.policy.entropy(),
             "guard": "none",
-            "reward_mean": float(rewards.mean()),
+            "reward_mean": mean_of(rewards),
             "reward_max": float(rewards.max()),
         }
 
