@@ -16,8 +16,8 @@ from typing import Literal
 
 import numpy as np
 
-from dreps_gym.gaussian import Gaussian, floor_eigenvalues, within_reach
-from dreps_gym.numerics import all_finite, mean_of, within_range
+from dreps_gym.gaussian import Gaussian, floor_eigenvalues
+from dreps_gym.numerics import all_finite, cholesky_lower, mean_of, within_range
 from dreps_gym.validation import check_count, check_fraction, check_positive, check_samples
 
 Selection = Literal["two-means", "fixed"]
@@ -158,8 +158,8 @@ def _fit_cluster(
     [0, 1] overrides that rule (1: the cluster takes the policy's covariance, only its mean is its own);
     it is raised to at least :data:`MIN_SHRINKAGE`, so that even ``0`` gives a cluster of ≤ D members a
     covariance whose whitened eigenvalues are ≥ MIN_SHRINKAGE (positive definite, conditioned at most
-    1/MIN_SHRINKAGE times worse than the policy's). The result's eigenvalues are also floored relative
-    to its largest (:func:`floor_eigenvalues`), which only matters for members at extreme scales.
+    1/MIN_SHRINKAGE times worse than the policy's). If rounding still leaves it without a Cholesky
+    factor (members at extreme scales), its eigenvalues are floored relative to its largest.
     """
     member_weights = weights[members]
     if not member_weights.sum() > 0.0:
@@ -177,7 +177,11 @@ def _fit_cluster(
         cov = (1.0 - shrink) * ((centred * member_weights[:, None]).T @ centred) + shrink * policy.cov
         if not all_finite(cov):
             raise ValueError("thetas: a cluster's covariance overflows float64")
-        cluster = ClusterGaussian._from_arrays(mean, floor_eigenvalues(cov))
+        cov = 0.5 * (cov + cov.T)
+        chol = cholesky_lower(cov)
+        if chol is None:  # PD in exact arithmetic, not in floating point: members at extreme scales
+            cov = floor_eigenvalues(cov)
+        cluster = ClusterGaussian._from_arrays(mean, cov, chol)
     cluster.members, cluster.mean_reward = members, mean_reward
     return cluster
 
@@ -235,7 +239,6 @@ def cluster_samples(
     attractors' rule, D/(n_eff + D).
     """
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
-    within_reach(policy, thetas)
     n_clusters = check_count(n_clusters, "n_clusters", 1)
     n_low, n_high = check_count(n_low, "n_low"), check_count(n_high, "n_high")
     rho = 10.0 / policy.dim if rho is None else check_positive(rho, "rho")

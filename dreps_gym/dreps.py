@@ -467,8 +467,8 @@ def _fit(thetas: np.ndarray, weights: np.ndarray, policy: Gaussian) -> Gaussian:
     return Gaussian._fit_arrays(thetas, weights, min_eig=floor, name="thetas")
 
 
-def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple[Gaussian, float]:
-    """Move from old toward new as far as KL(step ‖ old) ≤ bound allows; returns ``(step, t_cov)``.
+def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple[Gaussian, float, float]:
+    """Move from old toward new as far as KL(step ‖ old) ≤ bound allows; returns ``(step, t_cov, kl)``.
 
     Whitened by the old policy the candidate is N(δ, I + B) (δ = L⁻¹Δμ, B = L⁻¹ΔΣ L⁻ᵀ), and the KL of
     N(t_μ δ, I + t_Σ B) from N(0, I) splits exactly into a mean part ``½ t_μ²|δ|²`` and a covariance part
@@ -510,8 +510,9 @@ def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple
 
 def _land_under(
     old: Gaussian, new: Gaussian, mean_step: float, cov_step: float, bound: float
-) -> tuple[Gaussian, float]:
-    """The interpolated policy at these steps, both halved until its computed KL from old is ≤ bound.
+) -> tuple[Gaussian, float, float]:
+    """The interpolated policy at these steps, both halved until its computed KL from old is ≤ bound;
+    returns ``(policy, t_cov, KL)``.
 
     Rounding (the mean is stored to float64, the split KL formula is evaluated in floating point) can
     leave the first candidate a few ulps over the bound; halving restores it, and if 60 halvings do not
@@ -521,10 +522,11 @@ def _land_under(
         mean = old.mean + mean_step * (new.mean - old.mean)
         cov = old.cov + cov_step * (new.cov - old.cov)
         candidate = Gaussian._from_arrays(mean, cov)
-        if candidate.kl(old) <= bound:
-            return candidate, cov_step
+        kl = candidate.kl(old)
+        if kl <= bound:
+            return candidate, cov_step, kl
         mean_step, cov_step = 0.5 * mean_step, 0.5 * cov_step
-    return old, 0.0
+    return old, 0.0, 0.0
 
 
 def _sample_limited(attempt: Callable[[float, bool, bool], _Attempt], bound: float) -> bool:
@@ -612,8 +614,8 @@ def update_policy(
             return result.candidate, _report(result, result.candidate, result.kl, guard, scale, 1.0)
         if index == 0 and result.info["success"] and len(ladder) > 1 and _sample_limited(attempt, bound):
             break
-    new_policy, step = _interpolate_into_bound(policy, result.candidate, epsilon)
-    return new_policy, _report(result, new_policy, new_policy.kl(policy), "interpolate", scale, step)
+    new_policy, step, kl = _interpolate_into_bound(policy, result.candidate, epsilon)
+    return new_policy, _report(result, new_policy, kl, "interpolate", scale, step)
 
 
 def _report(

@@ -38,11 +38,9 @@ def within_range(values: np.ndarray) -> tuple[np.ndarray, float, float, float]:
 
 def mean_of(values: np.ndarray) -> float:
     """The mean of ``values``, also when their sum overflows float64 (then computed on scaled values)."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        mean = float(values.mean())
-    if np.isfinite(mean):
-        return mean
     factor = float(np.abs(values).max())
+    if factor * values.size < np.finfo(np.float64).max:
+        return float(values.mean())
     return float((values / factor).mean()) * factor
 
 

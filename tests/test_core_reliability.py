@@ -202,8 +202,8 @@ def test_interpolation_never_overshoots() -> None:
         basis = rng.normal(size=(dim, dim))
         new = Gaussian(rng.normal(scale=5.0, size=dim), basis @ basis.T + 1e-3 * np.eye(dim))
         bound = float(rng.uniform(1e-3, 2.0))
-        step, _ = _interpolate_into_bound(old, new, bound)
-        assert step.kl(old) <= bound
+        step, _, kl = _interpolate_into_bound(old, new, bound)
+        assert step.kl(old) == kl <= bound
 
 
 # ------------------------------------------------------------------------------------------ item 7
