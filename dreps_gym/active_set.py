@@ -12,6 +12,7 @@ routine can loop forever on such input; the caller then falls back.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -41,7 +42,9 @@ def _working_step(
 
 
 def _finite_derivatives(gradient: np.ndarray, hessian: np.ndarray) -> bool:
-    return bool(np.isfinite(gradient).all() and np.isfinite(hessian).all())
+    """False if any entry is inf or NaN, both of which survive a sum (a sum overflowing from finite
+    entries near 1e308 also counts as non-finite: no Newton step could be trusted there)."""
+    return math.isfinite(float(gradient.sum()) + float(hessian.sum()))
 
 
 def minimize_active_set(

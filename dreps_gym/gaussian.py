@@ -134,7 +134,7 @@ class Gaussian:
         mean = weights @ X
         centred = X - mean
         cov = (centred * weights[:, None]).T @ centred
-        if not (all_finite(mean) and all_finite(cov)):
+        if not all_finite(cov):  # the mean, a convex combination of finite rows, is finite
             raise ValueError(f"{name}: the weighted covariance of these samples overflows float64")
         floor = max(0.0 if min_eig is None else min_eig, resolution_floor(mean))
         return cls._from_arrays(mean, floor_eigenvalues(cov, floor))
