@@ -17,9 +17,15 @@ import numpy as np
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS
-from dreps_gym.numerics import logsumexp_rows
-from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
-from trainers.base_strategy import Strategy, StrategyState
+from dreps_gym.numerics import logsumexp_rows, mean_of
+from dreps_gym.validation import (
+    check_count,
+    check_fraction,
+    check_non_negative,
+    check_positive,
+    check_samples,
+)
+from trainers.base_strategy import Strategy, StrategyState, check_population
 from trainers.cmaes import CMAES
 
 REUSE_WEIGHTINGS = ("mixture", "none")
@@ -79,7 +85,7 @@ class REPS(Strategy):
         self._keep_recent(all_thetas, all_rewards, all_batches)
         info.update(
             n_samples=len(all_rewards),
-            reward_mean=float(rewards.mean()),
+            reward_mean=mean_of(rewards),
             reward_max=float(rewards.max()),
         )
         return info
@@ -176,6 +182,11 @@ class DREPS(REPS):
         params["chi"] = (
             2.0 * params["epsilon"] if params["chi"] is None else check_non_negative(params["chi"], "chi")
         )
+        if np.ndim(params["nu_min"]) != 0:
+            raise ValueError(
+                "nu_min must be one number on a strategy (its clusters change every update, so per-cluster"
+                f" values cannot be given), got {params['nu_min']!r}"
+            )
         params["nu_min"] = check_non_negative(params["nu_min"], "nu_min")
         for key in ("n_low", "n_high", "max_backtracks"):
             params[key] = check_count(params[key], key)
@@ -185,8 +196,8 @@ class DREPS(REPS):
         params["tau"] = check_positive(params["tau"], "tau")
         if params["selection"] not in ("two-means", "fixed"):
             raise ValueError(f"selection must be 'two-means' or 'fixed', got {params['selection']!r}")
-        if params["low_shrinkage"] is not None and not 0.0 <= float(params["low_shrinkage"]) <= 1.0:
-            raise ValueError(f"low_shrinkage must be in [0, 1] or None, got {params['low_shrinkage']!r}")
+        if params["low_shrinkage"] is not None:
+            params["low_shrinkage"] = check_fraction(params["low_shrinkage"], "low_shrinkage")
         if params["nu_split"] not in ("paper", "equal"):
             raise ValueError(f"nu_split must be 'paper' or 'equal', got {params['nu_split']!r}")
         return params
@@ -239,6 +250,12 @@ class RandomSearch(Strategy):
 
     The floor any learning strategy must beat on a budget: same sampling, no learning. The policy's
     covariance stays the initial one.
+
+    The reported mean is the best *evaluated* point, and the initial mean is one of them: until the
+    first ``tell``, every ``ask`` returns the initial mean itself as its first row (the others are
+    random), so its reward is measured within the budget like any sample's, and the mean only moves to
+    a sample that beats it. Ask/tell stay pure (the strategy never evaluates anything) and the mean can
+    never end worse than the demonstration it started from.
     """
 
     name = "random"
@@ -253,10 +270,13 @@ class RandomSearch(Strategy):
         self.best_reward = -np.inf
 
     def ask(self, n: int) -> np.ndarray:
-        super().ask(n)  # validates n
-        return self._sampling.sample(int(n), self._rng)
+        thetas = self._sampling.sample(check_population(n), self._rng)
+        if self.n_updates == 0:
+            thetas[0] = self._sampling.mean
+        return thetas
 
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
+        """Keep the best evaluated θ; the initial mean counts once it is among ``thetas`` (see above)."""
         thetas, rewards = check_samples(thetas, rewards, self.dim)
         old_policy = self.policy
         best = int(np.argmax(rewards))
@@ -268,7 +288,7 @@ class RandomSearch(Strategy):
             "kl": self.policy.kl(old_policy),
             "entropy": self.policy.entropy(),
             "guard": "none",
-            "reward_mean": float(rewards.mean()),
+            "reward_mean": mean_of(rewards),
             "reward_max": float(rewards.max()),
         }
 
