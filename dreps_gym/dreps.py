@@ -26,6 +26,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from dreps_gym.active_set import minimize_active_set
+from dreps_gym.adaptation import PAPER_FIT, FitRule
 from dreps_gym.gaussian import Gaussian
 from dreps_gym.numerics import shifted_exp, softmax, solve_lower, symmetric_eigenvalues
 from dreps_gym.reps import normalise_rewards, solve_normalised_eta, weights_at_eta
@@ -425,13 +426,6 @@ def _effective_sample_size(weights: np.ndarray) -> float:
     return 1.0 / float(weights @ weights)
 
 
-def _fit(thetas: np.ndarray, weights: np.ndarray, policy: Gaussian) -> Gaussian:
-    """WMLE with an eigenvalue floor tied to the old policy's scale (its mean variance), so degenerate
-    weights stay PD."""
-    floor = 1e-12 * float(np.trace(policy.cov)) / policy.dim
-    return Gaussian._fit_arrays(thetas, weights, min_eig=floor)
-
-
 def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple[Gaussian, float]:
     """Move from old toward new as far as KL(step ‖ old) ≤ bound allows; returns ``(step, t_cov)``.
 
@@ -507,8 +501,12 @@ def update_policy(
     nu_split: NuSplit = "paper",
     kl_tolerance: float = KL_TOLERANCE,
     max_backtracks: int = MAX_BACKTRACKS,
+    fit_rule: FitRule = PAPER_FIT,
 ) -> tuple[Gaussian, dict[str, Any]]:
     """One REPS/DREPS policy update with the KL guard; returns ``(new policy, info)``.
+
+    ``fit_rule`` projects the weighted samples onto the candidate policy (default: the paper's WMLE; see
+    :mod:`dreps_gym.adaptation`); every rung below fits with it.
 
     The weights are fitted by WMLE and KL(new ‖ old) is checked against ε·(1 + kl_tolerance). When it is
     exceeded, or the dual solver failed, the guard goes down this ladder and reports the rung reached in
@@ -538,7 +536,7 @@ def update_policy(
             floor = nu_floor * scale if use_low else nu_floor[:0]
             restricted = clusters.restricted(use_low, use_high)
             weights, info = _batch_weights(batch, restricted, xi * scale, chi, floor)
-            candidate = _fit(thetas, weights, policy)
+            candidate = fit_rule.fit(thetas, weights, policy)
             attempts[key] = _Attempt(candidate, weights, info, candidate.kl(policy))
         return attempts[key]
 

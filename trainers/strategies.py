@@ -16,6 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
+from dreps_gym.adaptation import CENTRES, FitRule
 from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS
 from dreps_gym.numerics import logsumexp_rows
 from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
@@ -23,13 +24,25 @@ from trainers.base_strategy import Strategy, StrategyState
 from trainers.cmaes import CMAES
 
 REUSE_WEIGHTINGS = ("mixture", "none")
+#: ``variant="paper"`` reproduces the paper's algorithm exactly; ``"improved"`` is issue 12's default
+#: (see :mod:`dreps_gym.adaptation` and ``docs/readme_fragments/algo.md`` for the ablation behind it).
+VARIANTS = ("paper", "improved")
+#: What each variant sets for the parameters left at None (an explicit value always wins).
+VARIANT_PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {"centre": "new", "cov_shrinkage": False},
+    "improved": {"centre": "old", "cov_shrinkage": True},
+}
 
 
 class REPS(Strategy):
     """Episodic REPS (DESIGN §4) with sample reuse and the KL guard.
 
     Parameters: ``epsilon`` (KL bound), ``n_reuse`` (how many earlier rollouts are kept, FIFO),
-    ``reuse_weighting`` ("mixture" | "none"), ``kl_tolerance`` (the guard passes KL ≤ ε(1 + tol)).
+    ``reuse_weighting`` ("mixture" | "none"), ``kl_tolerance`` (the guard passes KL ≤ ε(1 + tol)),
+    ``variant`` ("paper" | "improved": the presets of the next two), ``centre`` ("new": the paper's WMLE
+    covariance about the new mean; "old": about the old mean) and ``cov_shrinkage`` (pull the fitted
+    covariance toward the old one by D/(n_eff + D)); see :class:`dreps_gym.adaptation.FitRule`.
+    REPS is the baseline, so its default is the paper's update.
     """
 
     name = "reps"
@@ -39,6 +52,9 @@ class REPS(Strategy):
         "n_reuse": 400,
         "reuse_weighting": "mixture",
         "kl_tolerance": KL_TOLERANCE,
+        "variant": "paper",
+        "centre": None,
+        "cov_shrinkage": None,
     }
 
     def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None, **params: Any) -> None:
@@ -61,7 +77,23 @@ class REPS(Strategy):
             raise ValueError(
                 f"reuse_weighting must be one of {REUSE_WEIGHTINGS}, got {params['reuse_weighting']!r}"
             )
+        if params["variant"] not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {params['variant']!r}")
+        if params["centre"] is not None and params["centre"] not in CENTRES:
+            raise ValueError(f"centre must be one of {CENTRES} or None, got {params['centre']!r}")
+        if params["cov_shrinkage"] is not None and not isinstance(params["cov_shrinkage"], bool):
+            raise TypeError(f"cov_shrinkage must be a bool or None, got {params['cov_shrinkage']!r}")
         return params
+
+    def _setting(self, key: str) -> Any:
+        """A variant-controlled parameter: its explicit value, else the variant's preset."""
+        value = self.params[key]
+        return VARIANT_PRESETS[self.params["variant"]][key] if value is None else value
+
+    @property
+    def fit_rule(self) -> FitRule:
+        """How this strategy's weighted samples become its next policy."""
+        return FitRule(self._setting("centre"), self._setting("cov_shrinkage"))
 
     # ------------------------------------------------------------------ ask / tell
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
@@ -94,6 +126,7 @@ class REPS(Strategy):
             epsilon=self.params["epsilon"],
             log_sampling=log_sampling,
             kl_tolerance=self.params["kl_tolerance"],
+            fit_rule=self.fit_rule,
         )
 
     def _log_sampling(self, thetas: np.ndarray, batches: np.ndarray) -> np.ndarray:
@@ -221,6 +254,7 @@ class DREPS(REPS):
             nu_split=p["nu_split"],
             kl_tolerance=p["kl_tolerance"],
             max_backtracks=p["max_backtracks"],
+            fit_rule=self.fit_rule,
         )
         info["clusters_low"] = [(g.mean, g.cov) for g in low]
         info["clusters_high"] = [(g.mean, g.cov) for g in high]

@@ -1,0 +1,99 @@
+"""Issue 12: ``variant="paper"`` reproduces the paper's algorithm; the improved fit's defining properties."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dreps_gym import Gaussian
+from dreps_gym.adaptation import PAPER_FIT, FitRule
+from envs.multimodal import default_optima, multimodal_reward
+from trainers.strategies import make_strategy
+
+GOLDEN = json.loads((Path(__file__).parent / "data" / "paper_variant_golden.json").read_text())["runs"]
+
+
+def run(name: str, dim: int, seed: int, updates: int = 10, n: int = 20, **params: object) -> object:
+    strategy = make_strategy(name, np.zeros(dim), np.eye(dim), seed=seed, **params)
+    optima = default_optima(dim)
+    for _ in range(updates):
+        thetas = strategy.ask(n)
+        strategy.tell(thetas, multimodal_reward(thetas, optima))
+    return strategy
+
+
+@pytest.mark.parametrize("key", sorted(GOLDEN))
+def test_paper_variant_reproduces_main(key: str) -> None:
+    """Policies after 10 updates captured before ``variant`` existed, reproduced to 1e-12."""
+    task, name, seed = key.split("/")
+    strategy = run(name, int(task.rstrip("d")), int(seed), variant="paper")
+    np.testing.assert_allclose(strategy.mean, GOLDEN[key]["mean"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(strategy.cov, GOLDEN[key]["cov"], rtol=0, atol=1e-12)
+
+
+def weighted_batch(seed: int = 0, n: int = 40, dim: int = 4) -> tuple[np.ndarray, np.ndarray, Gaussian]:
+    rng = np.random.default_rng(seed)
+    policy = Gaussian(rng.normal(size=dim), np.diag(rng.uniform(0.5, 2.0, size=dim)))
+    weights = rng.dirichlet(np.full(n, 0.3))
+    return policy.sample(n, rng), weights, policy
+
+
+def test_paper_fit_is_the_wmle() -> None:
+    thetas, weights, policy = weighted_batch()
+    fitted = PAPER_FIT.fit(thetas, weights, policy)
+    reference = Gaussian.fit(thetas, weights)
+    np.testing.assert_allclose(fitted.mean, reference.mean, atol=1e-12)
+    np.testing.assert_allclose(fitted.cov, reference.cov, atol=1e-12)
+
+
+def test_old_centre_keeps_the_step_as_a_rank_one_term() -> None:
+    """Σ' about the old mean = Σ_WMLE + ΔμΔμᵀ: the spread along the step the mean took is kept."""
+    thetas, weights, policy = weighted_batch(1)
+    wmle = PAPER_FIT.fit(thetas, weights, policy)
+    about_old = FitRule(centre="old").fit(thetas, weights, policy)
+    step = wmle.mean - policy.mean
+    np.testing.assert_allclose(about_old.mean, wmle.mean, atol=1e-12)
+    np.testing.assert_allclose(about_old.cov, wmle.cov + np.outer(step, step), atol=1e-12)
+
+
+def test_shrinkage_pulls_toward_the_old_covariance_by_the_effective_sample_size() -> None:
+    thetas, weights, policy = weighted_batch(2)
+    wmle = PAPER_FIT.fit(thetas, weights, policy)
+    shrunk = FitRule(shrinkage=True).fit(thetas, weights, policy)
+    pull = policy.dim / (1.0 / float(weights @ weights) + policy.dim)
+    np.testing.assert_allclose(shrunk.cov, (1 - pull) * wmle.cov + pull * policy.cov, atol=1e-12)
+    one_hot = np.eye(thetas.shape[0])[0]  # n_eff = 1: mostly the old covariance
+    assert FitRule(shrinkage=True).fit(thetas, one_hot, policy).cov == pytest.approx(
+        policy.dim / (1.0 + policy.dim) * policy.cov
+    )
+
+
+def test_fit_rule_rejects_bad_arguments() -> None:
+    with pytest.raises(ValueError, match="centre"):
+        FitRule(centre="middle")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="shrinkage"):
+        FitRule(shrinkage=0.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="variant"):
+        make_strategy("dreps", np.zeros(2), np.eye(2), variant="better")
+    with pytest.raises(ValueError, match="centre"):
+        make_strategy("reps", np.zeros(2), np.eye(2), centre="middle")
+
+
+@pytest.mark.parametrize("name", ["reps", "ndreps", "dreps"])
+def test_kl_bound_holds_after_every_improved_update(name: str) -> None:
+    strategy = make_strategy(name, np.zeros(5), np.eye(5), seed=4, variant="improved")
+    optima = default_optima(5)
+    for _ in range(15):
+        thetas = strategy.ask(30)
+        info = strategy.tell(thetas, multimodal_reward(thetas, optima))
+        assert info["kl"] <= strategy.params["epsilon"] * (1 + strategy.params["kl_tolerance"]) + 1e-12
+
+
+def test_improved_dreps_without_clusters_equals_improved_reps() -> None:
+    reps = run("reps", 3, 6, variant="improved")
+    dreps = run("dreps", 3, 6, variant="improved", n_low=0, n_high=0)
+    np.testing.assert_allclose(dreps.mean, reps.mean, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(dreps.cov, reps.cov, rtol=1e-9, atol=1e-12)
