@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dreps_gym import Gaussian
-from dreps_gym.adaptation import PAPER_FIT, FitRule
+from dreps_gym.adaptation import PAPER_FIT, FitRule, covariance_rate
 from envs.multimodal import default_optima, multimodal_reward
 from trainers.strategies import make_strategy
 
@@ -59,23 +59,40 @@ def test_old_centre_keeps_the_step_as_a_rank_one_term() -> None:
     np.testing.assert_allclose(about_old.cov, wmle.cov + np.outer(step, step), atol=1e-12)
 
 
-def test_shrinkage_pulls_toward_the_old_covariance_by_the_effective_sample_size() -> None:
+def test_ess_rate_steps_toward_the_fit_by_cma_rank_mu_rate() -> None:
     thetas, weights, policy = weighted_batch(2)
-    wmle = PAPER_FIT.fit(thetas, weights, policy)
-    shrunk = FitRule(shrinkage=True).fit(thetas, weights, policy)
-    pull = policy.dim / (1.0 / float(weights @ weights) + policy.dim)
-    np.testing.assert_allclose(shrunk.cov, (1 - pull) * wmle.cov + pull * policy.cov, atol=1e-12)
-    one_hot = np.eye(thetas.shape[0])[0]  # n_eff = 1: mostly the old covariance
-    assert FitRule(shrinkage=True).fit(thetas, one_hot, policy).cov == pytest.approx(
-        policy.dim / (1.0 + policy.dim) * policy.cov
-    )
+    about_old = FitRule(centre="old").fit(thetas, weights, policy)
+    stepped = FitRule(centre="old", rate="ess").fit(thetas, weights, policy)
+    n_eff, dim = 1.0 / float(weights @ weights), policy.dim
+    rate = 2 * (n_eff - 2 + 1 / n_eff) / ((dim + 2) ** 2 + n_eff)
+    assert covariance_rate(n_eff, dim) == pytest.approx(rate) and 0 < rate < 1
+    np.testing.assert_allclose(stepped.cov, rate * about_old.cov + (1 - rate) * policy.cov, atol=1e-12)
+    np.testing.assert_allclose(stepped.mean, about_old.mean, atol=1e-12)
+    assert covariance_rate(1.0, dim) == 0.0  # one effective sample: the covariance stays
+    assert covariance_rate(1e6, 2) == 1.0  # plenty of samples in 2-D: the full fit
+
+
+def test_ess_rate_keeps_the_guard_a_safety_net_in_10d() -> None:
+    """The defining failure: with the paper's fit in 10-D at N = 50 the guard interpolates almost every
+    update; with the rate most updates pass on the first rung."""
+    shares = {}
+    for variant in ("paper", "improved"):
+        strategy = make_strategy("reps", np.zeros(10), np.eye(10), seed=1, variant=variant, n_reuse=200)
+        guards = []
+        for _ in range(20):
+            thetas = strategy.ask(50)
+            guards.append(strategy.tell(thetas, -((thetas - 1.0) ** 2).sum(axis=1))["guard"])
+        shares[variant] = guards.count("interpolate") / len(guards)
+    assert shares["paper"] >= 0.9 and shares["improved"] <= 0.3
 
 
 def test_fit_rule_rejects_bad_arguments() -> None:
     with pytest.raises(ValueError, match="centre"):
         FitRule(centre="middle")  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="shrinkage"):
-        FitRule(shrinkage=0.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="rate"):
+        FitRule(rate="half")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="cov_rate"):
+        make_strategy("dreps", np.zeros(2), np.eye(2), cov_rate=0.5)
     with pytest.raises(ValueError, match="variant"):
         make_strategy("dreps", np.zeros(2), np.eye(2), variant="better")
     with pytest.raises(ValueError, match="centre"):
@@ -97,3 +114,15 @@ def test_improved_dreps_without_clusters_equals_improved_reps() -> None:
     dreps = run("dreps", 3, 6, variant="improved", n_low=0, n_high=0)
     np.testing.assert_allclose(dreps.mean, reps.mean, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(dreps.cov, reps.cov, rtol=1e-9, atol=1e-12)
+
+
+def test_trainer_passes_the_variant_through() -> None:
+    """The trainer forwards strategy keywords: ``variant="paper"`` there gives the paper's run too."""
+    from trainers.trainer import EpisodicTrainer
+
+    model = EpisodicTrainer(
+        "dreps_gym/Multimodal2D-v0", strategy="dreps", n_rollouts=20, seed=0, variant="paper"
+    )
+    model.learn(10 * 20)
+    np.testing.assert_allclose(model.strategy.mean, run("dreps", 2, 0, variant="paper").mean, atol=1e-12)
+    assert model.strategy.fit_rule == PAPER_FIT

@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
-from dreps_gym.adaptation import CENTRES, FitRule
+from dreps_gym.adaptation import CENTRES, RATES, FitRule
 from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS
 from dreps_gym.numerics import logsumexp_rows
 from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
@@ -29,8 +29,8 @@ REUSE_WEIGHTINGS = ("mixture", "none")
 VARIANTS = ("paper", "improved")
 #: What each variant sets for the parameters left at None (an explicit value always wins).
 VARIANT_PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {"centre": "new", "cov_shrinkage": False},
-    "improved": {"centre": "old", "cov_shrinkage": True},
+    "paper": {"centre": "new", "cov_rate": "one"},
+    "improved": {"centre": "old", "cov_rate": "ess"},
 }
 
 
@@ -40,8 +40,9 @@ class REPS(Strategy):
     Parameters: ``epsilon`` (KL bound), ``n_reuse`` (how many earlier rollouts are kept, FIFO),
     ``reuse_weighting`` ("mixture" | "none"), ``kl_tolerance`` (the guard passes KL ≤ ε(1 + tol)),
     ``variant`` ("paper" | "improved": the presets of the next two), ``centre`` ("new": the paper's WMLE
-    covariance about the new mean; "old": about the old mean) and ``cov_shrinkage`` (pull the fitted
-    covariance toward the old one by D/(n_eff + D)); see :class:`dreps_gym.adaptation.FitRule`.
+    covariance about the new mean; "old": about the old mean) and ``cov_rate`` ("one": the fitted
+    covariance; "ess": a step toward it at a rate set by the weights' effective sample size); see
+    :class:`dreps_gym.adaptation.FitRule`.
     REPS is the baseline, so its default is the paper's update.
     """
 
@@ -54,7 +55,7 @@ class REPS(Strategy):
         "kl_tolerance": KL_TOLERANCE,
         "variant": "paper",
         "centre": None,
-        "cov_shrinkage": None,
+        "cov_rate": None,
     }
 
     def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None, **params: Any) -> None:
@@ -81,8 +82,8 @@ class REPS(Strategy):
             raise ValueError(f"variant must be one of {VARIANTS}, got {params['variant']!r}")
         if params["centre"] is not None and params["centre"] not in CENTRES:
             raise ValueError(f"centre must be one of {CENTRES} or None, got {params['centre']!r}")
-        if params["cov_shrinkage"] is not None and not isinstance(params["cov_shrinkage"], bool):
-            raise TypeError(f"cov_shrinkage must be a bool or None, got {params['cov_shrinkage']!r}")
+        if params["cov_rate"] is not None and params["cov_rate"] not in RATES:
+            raise ValueError(f"cov_rate must be one of {RATES} or None, got {params['cov_rate']!r}")
         return params
 
     def _setting(self, key: str) -> Any:
@@ -93,7 +94,7 @@ class REPS(Strategy):
     @property
     def fit_rule(self) -> FitRule:
         """How this strategy's weighted samples become its next policy."""
-        return FitRule(self._setting("centre"), self._setting("cov_shrinkage"))
+        return FitRule(self._setting("centre"), self._setting("cov_rate"))
 
     # ------------------------------------------------------------------ ask / tell
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
