@@ -30,8 +30,8 @@ def test_same_seed_same_run(name: str) -> None:
 
 
 def test_dreps_without_clusters_equals_reps_over_a_run() -> None:
-    reps = make_strategy("reps", np.zeros(2), np.eye(2), seed=5)
-    dreps = make_strategy("dreps", np.zeros(2), np.eye(2), seed=5, n_low=0, n_high=0)
+    reps = make_strategy("reps", np.zeros(2), np.eye(2), seed=5, variant="paper")
+    dreps = make_strategy("dreps", np.zeros(2), np.eye(2), seed=5, n_low=0, n_high=0, variant="paper")
     reps_infos, dreps_infos = run(reps, 10), run(dreps, 10)
     np.testing.assert_allclose(dreps.mean, reps.mean, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(dreps.cov, reps.cov, rtol=1e-9, atol=1e-12)

@@ -184,7 +184,8 @@ class DREPS(REPS):
     None: 10/D), ``tau`` (low-reward transform offset), ``max_backtracks`` (KL-guard halvings),
     ``low_shrinkage`` (repulsors' covariance pulled toward the policy's; 1: means only, see
     :func:`dreps_gym.cluster_samples`).
-    Defaults are the paper's 2-D DREPS: up to 4 repulsive clusters chosen by the 2-means, 1 attractive.
+    Defaults are the paper's 2-D DREPS (up to 4 repulsive clusters chosen by the 2-means, 1 attractive)
+    with issue 12's improved fit (``variant="improved"``); ``variant="paper"`` is the paper's algorithm.
     """
 
     name = "dreps"
@@ -202,6 +203,7 @@ class DREPS(REPS):
         "tau": 0.1,
         "max_backtracks": MAX_BACKTRACKS,
         "low_shrinkage": 1.0,
+        "variant": "improved",
     }
 
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
