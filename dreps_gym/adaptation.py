@@ -1,27 +1,28 @@
 """How the weighted samples become the next policy: the paper's WMLE and the improved fit (issue 12).
 
 REPS and DREPS solve for sample weights d_k and then project the weighted samples onto a Gaussian. The
-paper projects by weighted maximum likelihood (WMLE): the mean ``μ' = Σ d_k θ_k`` and the covariance of
-the samples **about μ'**. Measured on the eq. (12) family, the sphere and the ellipsoid in D ≥ 5 at
-N = 50, that covariance shrinks faster than the mean can travel: the variance along the direction the
-mean just moved is exactly what the fit removes, so the distribution collapses away from every optimum
-(17–20 of 20 REPS/DREPS runs on a 10-D sphere) and the KL guard's ``interpolate`` rung ends 100 % of
-updates.
+paper projects by weighted maximum likelihood (WMLE): the mean ``μ' = Σ d_k θ_k`` and the weighted
+covariance of the samples about μ'. A covariance has D(D+1)/2 entries, and the WMLE estimates all of
+them afresh from the n_eff ≈ 10–20 effective samples of a batch of N = 50. In D ≥ 5 that estimate is
+mostly sampling noise: its KL from the old policy alone exceeds ε, so the KL guard ends on
+``interpolate`` in 70–100 % of updates (which gives the mean only 30 % of the bound), and being biased
+small it collapses the distribution away from every optimum (17–20 of 20 REPS/DREPS runs on a 10-D
+sphere, 12–20 of 20 on eq. 12 in 10-D and 20-D).
 
-:class:`FitRule` gathers the alternatives, each a change of the projection only (the weights, the dual
-and the KL guard are untouched, so KL(new ‖ old) ≤ ε(1 + tol) still holds after every update):
+:class:`FitRule` gathers the alternatives measured for issue 12, each a change of the projection only
+(the weights, the dual and the KL guard are untouched, so KL(new ‖ old) ≤ ε(1 + tol) still holds after
+every update, and DREPS without clusters is still REPS with the same rule):
 
-- ``centre="old"``: the covariance is the weighted second moment about the **old** mean,
-  ``Σ' = Σ d_k (θ_k − μ)(θ_k − μ)ᵀ = Σ_WMLE + (μ' − μ)(μ' − μ)ᵀ``. The extra rank-one term keeps the
-  spread along the step the mean took (the same estimate CMA-ES's rank-μ update uses), so a policy that
-  is still travelling keeps its reach and one that has arrived (μ' ≈ μ) shrinks as before.
-- ``rate="ess"``: the fit only moves the covariance part of the way, ``Σ' = c Σ_fit + (1 − c) Σ`` with
-  the learning rate ``c = min(1, 2(n_eff − 2 + 1/n_eff)/((D + 2)² + n_eff))`` of CMA-ES's rank-μ update
-  (n_eff = 1/Σd_k², the weights' effective sample size). A covariance has D(D+1)/2 entries and
-  n_eff samples estimate it: with n_eff ≪ D² the full fit is mostly sampling noise, its KL from the old
-  policy alone exceeds ε and the guard interpolates every update (the mean then gets only 30 % of the
-  bound). With the rate, the covariance change stays within what the samples support, the guard
-  passes on its first rung again, and in 2-D with n_eff ≳ 15 the rate is ≈ 1 (the paper's fit).
+- ``rate="ess"`` (the improved default): the covariance moves only part of the way to the fit,
+  ``Σ' = c Σ_fit + (1 − c) Σ``, at the learning rate of CMA-ES's rank-μ update,
+  ``c = min(1, 2(n_eff − 2 + 1/n_eff)/((D + 2)² + n_eff))`` with n_eff = 1/Σd_k² the weights'
+  effective sample size: the covariance changes by as much as the samples can support, the old one is
+  the prior for the rest. In 2-D with n_eff ≳ 15 the rate is ≈ 1 and the update is the paper's; in 10-D
+  it is ≈ 0.2, the guard passes on its first rung again and no run collapses.
+- ``centre="old"`` (measured, not a default): the covariance is the weighted second moment about the
+  **old** mean, ``Σ_WMLE + (μ' − μ)(μ' − μ)ᵀ``, which keeps the spread along the step the mean took (as
+  CMA-ES's rank-μ estimate does). Alone it prevents the collapse too but leaves the guard interpolating
+  in D ≥ 10; on top of the rate it speeds eq. 12 in 2-D to 1 % but loses Rastrigin basins (12 → 8 of 20).
 """
 
 from __future__ import annotations

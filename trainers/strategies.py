@@ -30,7 +30,7 @@ VARIANTS = ("paper", "improved")
 #: What each variant sets for the parameters left at None (an explicit value always wins).
 VARIANT_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"centre": "new", "cov_rate": "one"},
-    "improved": {"centre": "old", "cov_rate": "ess"},
+    "improved": {"centre": "new", "cov_rate": "ess"},
 }
 
 
