@@ -126,3 +126,12 @@ def test_trainer_passes_the_variant_through() -> None:
     model.learn(10 * 20)
     np.testing.assert_allclose(model.strategy.mean, run("dreps", 2, 0, variant="paper").mean, atol=1e-12)
     assert model.strategy.fit_rule == PAPER_FIT
+
+
+def test_a_state_saved_before_variants_resumes_as_the_paper() -> None:
+    saved = run("dreps", 2, 1, updates=3)
+    data, arrays = saved.get_state()
+    del data["params"]["variant"], data["params"]["centre"], data["params"]["cov_rate"]
+    resumed = make_strategy("dreps", np.zeros(2), np.eye(2))
+    resumed.set_state(data, arrays)
+    assert resumed.params["variant"] == "paper" and resumed.fit_rule == PAPER_FIT

@@ -164,7 +164,8 @@ class REPS(Strategy):
 
     def set_state(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
         super().set_state(data, arrays)
-        self.params = self._validate({**self.defaults, **data["params"]})
+        # A state saved before ``variant`` existed was trained with the paper's algorithm: resume it so.
+        self.params = self._validate({**self.defaults, "variant": "paper", **data["params"]})
         self._buffer_thetas = np.asarray(arrays["buffer_thetas"], dtype=np.float64).reshape(-1, self.dim)
         self._buffer_rewards = np.asarray(arrays["buffer_rewards"], dtype=np.float64)
         self._buffer_batch = np.asarray(arrays["buffer_batch"], dtype=np.int64)
