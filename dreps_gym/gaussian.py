@@ -133,7 +133,14 @@ class Gaussian:
         """:meth:`fit` for a finite float64 ``X`` and normalised ``weights`` the core computed itself."""
         mean = weights @ X
         centred = X - mean
-        cov = (centred * weights[:, None]).T @ centred
+        return cls._from_moments(mean, (centred * weights[:, None]).T @ centred, min_eig, name)
+
+    @classmethod
+    def _from_moments(
+        cls, mean: np.ndarray, cov: np.ndarray, min_eig: float | None = None, name: str = "X"
+    ) -> Gaussian:
+        """A PD Gaussian from a fitted finite ``mean`` and covariance: overflow refused naming ``name``,
+        eigenvalues floored at ``min_eig``, the relative floor and :func:`resolution_floor`."""
         if not all_finite(cov):  # the mean, a convex combination of finite rows, is finite
             raise ValueError(f"{name}: the weighted covariance of these samples overflows float64")
         floor = max(0.0 if min_eig is None else min_eig, resolution_floor(mean))

@@ -16,6 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
+from dreps_gym.adaptation import CENTRES, RATES, FitRule
 from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS
 from dreps_gym.numerics import logsumexp_rows, mean_of
 from dreps_gym.validation import (
@@ -29,13 +30,26 @@ from trainers.base_strategy import Strategy, StrategyState, check_population
 from trainers.cmaes import CMAES
 
 REUSE_WEIGHTINGS = ("mixture", "none")
+#: ``variant="paper"`` reproduces the paper's algorithm exactly; ``"improved"`` is issue 12's default
+#: (see :mod:`dreps_gym.adaptation` and ``docs/readme_fragments/algo.md`` for the ablation behind it).
+VARIANTS = ("paper", "improved")
+#: What each variant sets for the parameters left at None (an explicit value always wins).
+VARIANT_PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {"centre": "new", "cov_rate": "one"},
+    "improved": {"centre": "new", "cov_rate": "ess"},
+}
 
 
 class REPS(Strategy):
     """Episodic REPS (DESIGN §4) with sample reuse and the KL guard.
 
     Parameters: ``epsilon`` (KL bound), ``n_reuse`` (how many earlier rollouts are kept, FIFO),
-    ``reuse_weighting`` ("mixture" | "none"), ``kl_tolerance`` (the guard passes KL ≤ ε(1 + tol)).
+    ``reuse_weighting`` ("mixture" | "none"), ``kl_tolerance`` (the guard passes KL ≤ ε(1 + tol)),
+    ``variant`` ("paper" | "improved": the presets of the next two), ``centre`` ("new": the paper's WMLE
+    covariance about the new mean; "old": about the old mean) and ``cov_rate`` ("one": the fitted
+    covariance; "ess": a step toward it at a rate set by the weights' effective sample size); see
+    :class:`dreps_gym.adaptation.FitRule`.
+    REPS is the baseline, so its default is the paper's update.
     """
 
     name = "reps"
@@ -45,6 +59,9 @@ class REPS(Strategy):
         "n_reuse": 400,
         "reuse_weighting": "mixture",
         "kl_tolerance": KL_TOLERANCE,
+        "variant": "paper",
+        "centre": None,
+        "cov_rate": None,
     }
 
     def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None, **params: Any) -> None:
@@ -67,7 +84,23 @@ class REPS(Strategy):
             raise ValueError(
                 f"reuse_weighting must be one of {REUSE_WEIGHTINGS}, got {params['reuse_weighting']!r}"
             )
+        if params["variant"] not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {params['variant']!r}")
+        if params["centre"] is not None and params["centre"] not in CENTRES:
+            raise ValueError(f"centre must be one of {CENTRES} or None, got {params['centre']!r}")
+        if params["cov_rate"] is not None and params["cov_rate"] not in RATES:
+            raise ValueError(f"cov_rate must be one of {RATES} or None, got {params['cov_rate']!r}")
         return params
+
+    def _setting(self, key: str) -> Any:
+        """A variant-controlled parameter: its explicit value, else the variant's preset."""
+        value = self.params[key]
+        return VARIANT_PRESETS[self.params["variant"]][key] if value is None else value
+
+    @property
+    def fit_rule(self) -> FitRule:
+        """How this strategy's weighted samples become its next policy."""
+        return FitRule(self._setting("centre"), self._setting("cov_rate"))
 
     # ------------------------------------------------------------------ ask / tell
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
@@ -100,6 +133,7 @@ class REPS(Strategy):
             epsilon=self.params["epsilon"],
             log_sampling=log_sampling,
             kl_tolerance=self.params["kl_tolerance"],
+            fit_rule=self.fit_rule,
         )
 
     def _log_sampling(self, thetas: np.ndarray, batches: np.ndarray) -> np.ndarray:
@@ -136,7 +170,8 @@ class REPS(Strategy):
 
     def set_state(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
         super().set_state(data, arrays)
-        self.params = self._validate({**self.defaults, **data["params"]})
+        # A state saved before ``variant`` existed was trained with the paper's algorithm: resume it so.
+        self.params = self._validate({**self.defaults, "variant": "paper", **data["params"]})
         self._buffer_thetas = np.asarray(arrays["buffer_thetas"], dtype=np.float64).reshape(-1, self.dim)
         self._buffer_rewards = np.asarray(arrays["buffer_rewards"], dtype=np.float64)
         self._buffer_batch = np.asarray(arrays["buffer_batch"], dtype=np.int64)
@@ -156,7 +191,8 @@ class DREPS(REPS):
     None: 10/D), ``tau`` (low-reward transform offset), ``max_backtracks`` (KL-guard halvings),
     ``low_shrinkage`` (repulsors' covariance pulled toward the policy's; 1: means only, see
     :func:`dreps_gym.cluster_samples`).
-    Defaults are the paper's 2-D DREPS: up to 4 repulsive clusters chosen by the 2-means, 1 attractive.
+    Defaults are the paper's 2-D DREPS (up to 4 repulsive clusters chosen by the 2-means, 1 attractive)
+    with issue 12's improved fit (``variant="improved"``); ``variant="paper"`` is the paper's algorithm.
     """
 
     name = "dreps"
@@ -174,6 +210,7 @@ class DREPS(REPS):
         "tau": 0.1,
         "max_backtracks": MAX_BACKTRACKS,
         "low_shrinkage": 1.0,
+        "variant": "improved",
     }
 
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
@@ -232,6 +269,7 @@ class DREPS(REPS):
             nu_split=p["nu_split"],
             kl_tolerance=p["kl_tolerance"],
             max_backtracks=p["max_backtracks"],
+            fit_rule=self.fit_rule,
         )
         info["clusters_low"] = [(g.mean, g.cov) for g in low]
         info["clusters_high"] = [(g.mean, g.cov) for g in high]
