@@ -14,7 +14,8 @@ INITIAL_REWARD = -22.5  # eq. (12) at the initial mean θ = 0
 
 def run_strategy(name: str, seed: int, updates: int = 8, n: int = 40) -> tuple[float, object]:
     env = MultimodalEnv()
-    strategy = make_strategy(name, np.zeros(2), np.eye(2), seed=seed)
+    params = {"popsize": n} if name == "cmaes" else {}  # CMA-ES fixes its batch: ask for n
+    strategy = make_strategy(name, np.zeros(2), np.eye(2), seed=seed, **params)
     for _ in range(updates):
         thetas = strategy.ask(n)
         rewards, _ = env.evaluate_batch(thetas)
@@ -33,11 +34,11 @@ def test_strategy_baselines_improve_on_the_initial_policy_and_are_deterministic(
 
 def test_cmaes_state_round_trip_resumes_exactly() -> None:
     env = MultimodalEnv()
-    original = make_strategy("cmaes", np.zeros(2), np.eye(2), seed=1)
+    original = make_strategy("cmaes", np.zeros(2), np.eye(2), seed=1, popsize=20)
     for _ in range(3):
         thetas = original.ask(20)
         original.tell(thetas, env.evaluate_batch(thetas)[0])
-    clone = make_strategy("cmaes", np.zeros(2), np.eye(2), seed=7)
+    clone = make_strategy("cmaes", np.zeros(2), np.eye(2), seed=7, popsize=20)
     clone.set_state(*original.get_state())
     for strategy in (original, clone):
         for _ in range(3):
@@ -47,7 +48,7 @@ def test_cmaes_state_round_trip_resumes_exactly() -> None:
 
 
 def test_cmaes_refuses_tell_without_ask_and_a_changed_population() -> None:
-    strategy = make_strategy("cmaes", np.zeros(2), np.eye(2), seed=0)
+    strategy = make_strategy("cmaes", np.zeros(2), np.eye(2), seed=0, popsize=10)
     with pytest.raises(ValueError, match="ask"):
         strategy.tell(np.zeros((4, 2)), np.zeros(4))
     strategy.ask(10)

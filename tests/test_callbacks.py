@@ -22,7 +22,7 @@ from stable_baselines3.common.monitor import Monitor
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from test_trainer import CEM, MULTIMODAL, QuadEnv
 
-from trainers import DREPS, EpisodicTrainer
+from trainers import DREPS, REPS, EpisodicTrainer
 from trainers.callbacks import IMAGE_TAG, PolicyImageCallback, RolloutProgressBar
 from trainers.trainer import GUARD_CODES
 
@@ -219,7 +219,22 @@ def test_log_interval_and_resumed_runs_share_the_folder(tmp_path: Path) -> None:
     steps = sorted(
         {e.step for f in (tmp_path / "run_1").glob("events*") for e in _scalars(f, "rollout/ep_rew_mean")}
     )
-    assert steps == [20, 40, 60]
+    assert steps == [10, 20, 40, 60]  # update 1 (the first), 2 and 4, then 6 (both the 2nd and the last)
+
+
+@pytest.mark.parametrize(
+    ("log_interval", "updates"), [(5, [1, 5, 7]), (0, [1, 7]), (1, [1, 2, 3, 4, 5, 6, 7])]
+)
+def test_first_and_last_updates_are_always_logged(
+    tmp_path: Path, log_interval: int, updates: list[int]
+) -> None:
+    """Issue 10 item 14: a log_interval that does not divide the number of updates lost the tail."""
+    model = REPS(QuadEnv(), n_rollouts=10, seed=0, tensorboard_log=str(tmp_path))
+    model.learn(70, tb_log_name="tail", log_interval=log_interval)
+    model.logger.close()
+    events = read_events(tmp_path / "tail_1")
+    for tag in ("rollout/ep_rew_mean", "train/kl", "time/fps"):
+        assert [e.step for e in events.Scalars(tag)] == [10 * u for u in updates], tag
 
 
 def _scalars(event_file: Path, tag: str) -> list[Any]:

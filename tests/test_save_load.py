@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import io
 import json
+import pickle
 import zipfile
 from pathlib import Path
 
@@ -70,12 +72,14 @@ def test_split_run_equals_one_run(cls: type[EpisodicTrainer], tmp_path: Path) ->
 def test_split_run_equals_one_run_for_cmaes(tmp_path: Path) -> None:
     pytest.importorskip("cma")
     env = gym.make(MULTIMODAL)
-    whole = EpisodicTrainer(env, strategy="cmaes", n_rollouts=20, seed=5).learn(8 * 20)
-    half = EpisodicTrainer(env, strategy="cmaes", n_rollouts=20, seed=5).learn(4 * 20)
+    whole = EpisodicTrainer(env, strategy="cmaes", n_rollouts=20, seed=5, popsize=20).learn(8 * 20)
+    half = EpisodicTrainer(env, strategy="cmaes", n_rollouts=20, seed=5, popsize=20).learn(4 * 20)
     half.save(tmp_path / "cma.zip")
     resumed = EpisodicTrainer.load(tmp_path / "cma.zip", env=env).learn(4 * 20, reset_num_timesteps=False)
     np.testing.assert_allclose(resumed.strategy.mean, whole.strategy.mean, rtol=0, atol=1e-10)
     np.testing.assert_allclose(resumed.strategy.cov, whole.strategy.cov, rtol=0, atol=1e-10)
+    with zipfile.ZipFile(tmp_path / "cma.zip") as archive:
+        assert b"pickle" not in archive.read("arrays.npz")  # plain arrays, no pickled pycma object
 
 
 def test_custom_strategy_class_round_trips(tmp_path: Path) -> None:
@@ -189,3 +193,147 @@ def test_flipped_bytes_are_caught_by_the_zip_checksum(saved: Path, tmp_path: Pat
     flipped.write_bytes(bytes(raw))
     with pytest.raises(ValueError, match="corrupted"):
         EpisodicTrainer.load(flipped)
+
+
+# --------------------------------------------------------------------------------------------- files are data
+class _MarkerPayload:
+    """Unpickling this creates a marker file: proof that a loader ran code from the file."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self) -> tuple[object, tuple[str, str]]:
+        return (open, (str(self.marker), "w"))
+
+
+def _pickle_npz(marker: Path, **plain: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.savez(buffer, **plain, payload=np.array([_MarkerPayload(marker)], dtype=object))
+    return buffer.getvalue()
+
+
+def test_a_model_file_never_runs_code(saved: Path, tmp_path: Path) -> None:
+    """Issue 10 item 11: object arrays and an old-style pickled CMA-ES state are refused, unrun."""
+    marker = tmp_path / "pwned"
+    with zipfile.ZipFile(saved) as archive:
+        arrays = dict(np.load(io.BytesIO(archive.read("arrays.npz"))))
+    crafted = rewrite(saved, tmp_path / "object.zip", {"arrays.npz": _pickle_npz(marker, **arrays)})
+    with pytest.raises(ValueError, match=r"arrays\.npz.*(pickle|Object arrays)"):
+        EpisodicTrainer.load(crafted)
+    blob = np.frombuffer(pickle.dumps(_MarkerPayload(marker)), dtype=np.uint8)
+    model = EpisodicTrainer(QuadEnv(), strategy="cmaes", n_rollouts=6, seed=0).learn(12)
+    model.save(tmp_path / "cma.zip")
+    with zipfile.ZipFile(tmp_path / "cma.zip") as archive:
+        cma_arrays = dict(np.load(io.BytesIO(archive.read("arrays.npz"))))
+    cma_arrays["strategy.cma_pickle"] = blob  # what format-1 files held, and CMAES.set_state unpickled
+    buffer = io.BytesIO()
+    np.savez(buffer, **cma_arrays)
+    old_style = rewrite(tmp_path / "cma.zip", tmp_path / "old.zip", {"arrays.npz": buffer.getvalue()})
+    with pytest.raises(
+        ValueError, match=r"old\.zip: strategy\.state: .*unexpected array\(s\) \['cma_pickle'\]"
+    ):
+        EpisodicTrainer.load(old_style)
+    assert not marker.exists()
+
+
+def _edited(saved: Path, target: Path, data_edit: object = None, **array_edits: object) -> Path:
+    """Copy ``saved`` with data.json changed by ``data_edit(data)`` and arrays replaced/dropped (None)."""
+    with zipfile.ZipFile(saved) as archive:
+        data = json.loads(archive.read("data.json"))
+        arrays = dict(np.load(io.BytesIO(archive.read("arrays.npz"))))
+    if callable(data_edit):
+        data_edit(data)
+    for key, value in array_edits.items():
+        key = key.replace("__", ".")
+        if value is None:
+            arrays.pop(key)
+        else:
+            arrays[key] = np.asarray(value)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return rewrite(saved, target, {"data.json": json.dumps(data).encode(), "arrays.npz": buffer.getvalue()})
+
+
+def _set(path: tuple[str, ...], value: object) -> object:
+    def edit(data: dict) -> None:
+        for key in path[:-1]:
+            data = data[key]
+        data[path[-1]] = value
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    ("data_edit", "array_edits", "message"),
+    [
+        (_set(("num_timesteps",), -5), {}, "num_timesteps must be an integer >= 0, got -5"),
+        (_set(("n_updates",), "three"), {}, "n_updates must be an integer >= 0"),
+        (
+            _set(("hyperparameters", "n_rollouts"), "ten"),
+            {},
+            "hyperparameters: n_rollouts must be an integer",
+        ),
+        (_set(("hyperparameters",), [1, 2]), {}, "hyperparameters must be a mapping"),
+        (_set(("strategy", "params", "epsilon"), -1.0), {}, "hyperparameters: .*epsilon"),
+        (_set(("strategy", "params"), None), {}, "strategy.params is missing"),
+        (_set(("strategy", "state", "rng"), {"state": 1}), {}, "strategy.state"),
+        (_set(("predict_rng",), "x"), {}, "predict_rng"),
+        (None, {"strategy__cov": None}, "arrays.npz lacks 'strategy.cov'"),
+        (None, {"strategy__mean": np.zeros(3)}, r"strategy.mean has shape \(3,\), expected \(2,\)"),
+        (None, {"strategy__cov": np.eye(3)}, r"strategy.cov has shape \(3, 3\)"),
+        (None, {"strategy__cov": np.full((2, 2), np.nan)}, "strategy.cov holds NaN or inf"),
+        (
+            None,
+            {"strategy__cov": np.array([[1.0, 2.0], [2.0, 1.0]])},
+            "strategy.cov is not positive definite",
+        ),
+        (None, {"strategy__cov": np.array([[1.0, 0.5], [0.0, 1.0]])}, "strategy.cov is not symmetric"),
+        (None, {"strategy__buffer_thetas": np.zeros((4, 3))}, r"strategy.buffer_thetas has shape \(4, 3\)"),
+        (None, {"strategy__buffer_batch": np.array(["a", "b"])}, "strategy.buffer_batch must be a numeric"),
+        (None, {"init_std": np.array([np.inf, 1.0])}, "init_std holds NaN or inf"),
+    ],
+)
+def test_hand_edited_internals_name_the_file_and_the_field(
+    saved: Path, tmp_path: Path, data_edit: object, array_edits: dict, message: str
+) -> None:
+    edited = _edited(saved, tmp_path / "edited.zip", data_edit, **array_edits)
+    with pytest.raises(ValueError, match=rf"edited\.zip.*{message}"):
+        EpisodicTrainer.load(edited, env=QuadEnv())
+
+
+def test_loading_into_another_strategy_is_refused(tmp_path: Path) -> None:
+    DREPS(QuadEnv(), n_rollouts=20, seed=0).learn(20).save(tmp_path / "dreps.zip")
+    with pytest.raises(ValueError, match=r"holds a 'dreps' model .*strategy='reps' cannot load it"):
+        EpisodicTrainer.load(tmp_path / "dreps.zip", strategy="reps")
+    with pytest.raises(ValueError, match=r"strategy=<class .*CEM'> cannot load it"):
+        EpisodicTrainer.load(tmp_path / "dreps.zip", strategy=CEM)
+    same = EpisodicTrainer.load(tmp_path / "dreps.zip", strategy="DREPS")
+    assert same.strategy.name == "dreps"
+
+
+def test_unsupported_zip_compression_is_a_value_error(saved: Path, tmp_path: Path) -> None:
+    raw = bytearray(saved.read_bytes())
+    with zipfile.ZipFile(saved) as archive:
+        infos = archive.infolist()
+    central = raw.rfind(b"PK\x01\x02", 0, len(raw))  # patch the method (98: PPMd) everywhere it is stored
+    for info in infos:
+        raw[info.header_offset + 8 : info.header_offset + 10] = (98).to_bytes(2, "little")
+    position = raw.find(b"PK\x01\x02")
+    while position != -1 and position <= central:
+        raw[position + 10 : position + 12] = (98).to_bytes(2, "little")
+        position = raw.find(b"PK\x01\x02", position + 4)
+    patched = tmp_path / "ppmd.zip"
+    patched.write_bytes(bytes(raw))
+    with pytest.raises(ValueError, match=r"ppmd\.zip: unsupported zip compression"):
+        EpisodicTrainer.load(patched)
+
+
+def test_saved_env_id_and_file_objects(tmp_path: Path) -> None:
+    model = EpisodicTrainer(MULTIMODAL, strategy="reps", n_rollouts=10, seed=0).learn(10)
+    assert model.env_id == MULTIMODAL
+    buffer = io.BytesIO()
+    model.save(buffer)
+    restored = EpisodicTrainer.load(io.BytesIO(buffer.getvalue()))
+    assert restored.env_id == MULTIMODAL and restored.env_kwargs == {}
+    data, _ = read_model_file(io.BytesIO(buffer.getvalue()))
+    assert data["env_id"] == MULTIMODAL

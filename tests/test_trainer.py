@@ -284,7 +284,6 @@ def test_predict_does_not_perturb_training() -> None:
             r"unknown parameter\(s\) \['epsilonn'\] for strategy 'dreps'",
         ),
         ({"strategy": "dreps", "epsilon": -0.5}, "epsilon"),
-        ({"strategy": 42}, "strategy must be a registry name"),
         ({"strategy": MinimalStrategy(3)}, "strategy has dimension 3 but the env needs 2"),
         ({"strategy": MinimalStrategy(2), "epsilon": 0.5}, "cannot be applied to a strategy instance"),
         ({"tensorboard_log": 3}, "tensorboard_log must be a folder path"),
@@ -293,6 +292,12 @@ def test_predict_does_not_perturb_training() -> None:
 def test_bad_constructor_arguments_get_clear_errors(kwargs: dict[str, Any], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         EpisodicTrainer(QuadEnv(), **kwargs)
+
+
+@pytest.mark.parametrize("strategy", [42, int, 2.5, ["reps"], object()])
+def test_wrong_strategy_types_are_type_errors_naming_strategy(strategy: Any) -> None:
+    with pytest.raises(TypeError, match="strategy"):
+        EpisodicTrainer(QuadEnv(), strategy=strategy)
 
 
 def test_bad_envs_get_clear_errors() -> None:

@@ -9,7 +9,8 @@ closely enough that SB3's own callbacks (``EvalCallback``, ``StopTrainingOnRewar
 * ``callback.on_step()`` runs once per rollout, ``on_rollout_end()`` once per policy update;
 * ``get_env()`` returns a ``VecEnv``, ``logger`` is SB3's ``Logger``, ``predict`` has SB3's signature.
 
-One update: ``ask(n_rollouts)``; evaluate the batch — in one call through the env's batched path
+One update: ``ask(rollouts_per_update)`` (the strategy's ``batch_size`` if it has one, as CMA-ES does,
+else ``n_rollouts``); evaluate the batch — in one call through the env's batched path
 (``env.unwrapped.evaluate_batch``, every :class:`envs.episodic.EpisodicEnv`) when the env is a single env
 that has one, else by stepping the ``VecEnv`` ``num_envs`` rollouts at a time (``n_envs > 1`` with an id
 makes a ``SubprocVecEnv``; the last chunk is padded and the padding's results dropped); then
@@ -29,22 +30,23 @@ Anything with this interface can be passed as ``strategy=`` (an instance, or a c
   ``kl, eta, nu, omega, n_low, n_high, guard, ess, entropy`` are logged when present;
 * ``mean`` and ``cov`` — the current Gaussian search distribution (``predict`` uses them);
 * optional: ``get_state() -> (json_dict, arrays_dict)`` / ``set_state(json_dict, arrays_dict)`` so that
-  ``save``/``load`` resume it exactly, and ``name`` for TensorBoard run names.
+  ``save``/``load`` resume it exactly, ``name`` for TensorBoard run names, and ``batch_size`` (the number
+  of samples it wants per ``ask``) when it, not the trainer, fixes the batch.
+
+The model-file format (a zip of JSON and ``.npz`` data, never a pickle) lives in
+:mod:`trainers.save_util`; this module holds the training loop and SB3's surface around it.
 
 Subclassing :class:`trainers.base_strategy.Strategy` gives ``ask``, ``policy`` and the persistence for free.
 """
 
 from __future__ import annotations
 
+import copy
 import functools
 import importlib
 import inspect
-import io
-import json
 import math
 import time
-import zipfile
-import zlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -63,12 +65,17 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 import dreps_gym
-
-#: Written into ``version.txt`` and ``data.json``; ``load`` refuses anything else.
-FORMAT_NAME = "dreps-gym-trainer"
-#: Bumped whenever the save layout changes incompatibly.
-FORMAT_VERSION = 1
-_MEMBERS = ("data.json", "arrays.npz", "version.txt")
+from trainers.save_util import (  # FORMAT_*, read_model_file: re-exported from here, as before
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    PathOrFile,
+    check_strategy_arrays,
+    describe,
+    field_errors,
+    read_model_archive,
+    read_model_file,
+    write_model_file,
+)
 
 #: Numeric codes of the strategies' ``guard`` strings for ``train/guard`` (TensorBoard scalars are
 #: numbers). Documented in ``docs/tensorboard.md``; unknown strings are logged as -1.
@@ -86,6 +93,8 @@ _TRAIN_TAGS = {
 }
 
 GymLike = str | gym.Env | VecEnv
+#: Key of the JSON part of the strategy's state in :meth:`EpisodicTrainer.get_parameters`.
+_STATE_KEY = "state"
 #: Every rollout ends its episode; one shared read-only array spares an allocation per rollout.
 _DONES = np.ones(1, dtype=bool)
 _DONES.flags.writeable = False
@@ -101,19 +110,17 @@ def importable_id(env_id: str) -> str:
     return env_id if ":" in env_id else f"dreps_gym:{env_id}"
 
 
+def _integral(value: Any) -> Any:
+    """``1e5`` -> ``100000`` (SB3 accepts float budgets); other values are left for the check to judge."""
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return value
+
+
 def _check_int(value: Any, name: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
-
-
-def _json_default(obj: Any) -> Any:
-    """Let numpy scalars and arrays inside strategy parameters/state go into JSON."""
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"cannot store {type(obj).__name__} in a dreps-gym model file")
 
 
 def _strategy_registry() -> dict[str, type]:
@@ -140,6 +147,24 @@ def _accepted_params(cls: type) -> set[str] | None:
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
         return None
     return {p.name for p in params} - {"mean", "cov", "seed"}
+
+
+def _reject_sb3_policy_form(cls_name: str, env: Any) -> None:
+    """SB3 takes ``Algo("MlpPolicy", env)``; here there is no policy network, the env comes first."""
+    if isinstance(env, str) and env.endswith("Policy"):
+        raise TypeError(
+            f"{cls_name}({env!r}, env) is SB3's form with a policy network; here the policy is the Gaussian "
+            f"search distribution and the env comes first: {cls_name}(env, ...)"
+        )
+
+
+def _env_id(env: Any, venv: VecEnv) -> str | None:
+    """The Gymnasium id behind ``env`` (an id string, an env with a spec, or a one-env VecEnv)."""
+    if isinstance(env, str):
+        return env
+    inner = env.envs[0] if isinstance(env, DummyVecEnv) and env.num_envs == 1 else env
+    spec = getattr(inner, "spec", None)
+    return spec.id if spec is not None else None
 
 
 def _has_strategy_interface(obj: Any) -> bool:
@@ -202,6 +227,7 @@ class EpisodicTrainer:
         image_interval: int = 10,
         **strategy_params: Any,
     ) -> None:
+        _reject_sb3_policy_form(type(self).__name__, env)
         self.n_rollouts = _check_int(n_rollouts, "n_rollouts", 1)
         self.n_envs = _check_int(n_envs, "n_envs", 1)
         self.verbose = _check_int(verbose, "verbose", 0)
@@ -214,6 +240,8 @@ class EpisodicTrainer:
         self.env_kwargs = dict(env_kwargs or {})
 
         self.env: VecEnv | None = None
+        #: The Gymnasium id of the env (saved in model files; ``None`` for an env object without a spec).
+        self.env_id: str | None = None
         self._batch_env: gym.Env | None = None
         self._subproc_batch = False
         self.action_space: spaces.Box | None = None
@@ -238,6 +266,8 @@ class EpisodicTrainer:
         self._predict_rng = np.random.default_rng(None if self.seed is None else [self.seed, 0x5EED])
         #: The last update's strategy info, and the reward of the mean of the policy that drew its batch
         #: (NaN if not evaluated; :meth:`policy_mean_reward` evaluates the current mean).
+        #: Step of the last recorded update while it waits for a dump (see :meth:`learn`).
+        self._undumped_step: int | None = None
         self.last_info: dict[str, Any] = {}
         self.last_policy_mean_reward = math.nan
 
@@ -289,12 +319,14 @@ class EpisodicTrainer:
 
             return make_strategy(key, mean, cov, seed=self.seed, **params)
         if isinstance(strategy, type):
+            if not all(hasattr(strategy, attr) for attr in ("ask", "tell")):
+                raise TypeError(f"strategy class {strategy.__name__} has no ask/tell: not a strategy")
             self._check_params(strategy, strategy.__name__, params)
             return strategy(mean, cov, seed=self.seed, **params)
         if not _has_strategy_interface(strategy):
-            raise ValueError(
+            raise TypeError(
                 "strategy must be a registry name, a strategy class or an object with ask, tell, mean and "
-                f"cov; got {strategy!r}"
+                f"cov; got {type(strategy).__name__} {strategy!r}"
             )
         if params:
             raise ValueError(f"strategy parameters {sorted(params)} cannot be applied to a strategy instance")
@@ -322,6 +354,7 @@ class EpisodicTrainer:
             raise
         space = venv.action_space
         self.env, self._batch_env = venv, batch_env
+        self.env_id = _env_id(env, venv)
         self._subproc_batch = batch_env is None and _workers_have_batch(venv)
         self.action_space, self.observation_space = space, venv.observation_space
         self._env_ready = False
@@ -394,32 +427,47 @@ class EpisodicTrainer:
     def n_updates(self) -> int:
         return self._n_updates
 
+    @property
+    def rollouts_per_update(self) -> int:
+        """The batch asked for next: the strategy's ``batch_size`` if it has one (CMA-ES: its population,
+        which grows after an IPOP restart), else ``n_rollouts`` (the REPS family)."""
+        return int(getattr(self.strategy, "batch_size", None) or self.n_rollouts)
+
     # ------------------------------------------------------------------ learning
     def learn(
         self,
-        total_timesteps: int,
+        total_timesteps: int | float,
         callback: MaybeCallback = None,
         log_interval: int = 1,
         tb_log_name: str | None = None,
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> EpisodicTrainer:
-        """Run ``total_timesteps`` rollouts (whole batches of ``n_rollouts``) and return ``self``.
+        """Run ``total_timesteps`` rollouts (whole batches of :attr:`rollouts_per_update`), return ``self``.
 
-        With ``reset_num_timesteps=False`` (e.g. after :meth:`load`) the run continues: counters, logger
-        folder and the strategy's state carry on, so splitting a run gives the same result as one call.
+        ``total_timesteps`` may be a float holding an integer (``learn(1e5)``), as SB3 allows. Logs are
+        dumped every ``log_interval`` updates and, whatever ``log_interval`` is (0: no periodic dumps),
+        always for the run's first update and for the last update of each ``learn`` call, so no curve
+        loses its ends. With ``reset_num_timesteps=False`` (e.g. after :meth:`load`) the run continues:
+        counters, logger folder and the strategy's state carry on, so splitting a run gives the same
+        result as one call.
         """
-        total_timesteps = _check_int(total_timesteps, "total_timesteps", 1)
+        total_timesteps = _check_int(_integral(total_timesteps), "total_timesteps", 1)
         log_interval = _check_int(log_interval, "log_interval", 0)
         if self.env is None:
             raise ValueError("this model has no env: pass one to load(path, env=...) or call set_env(env)")
+        tb_log_name = tb_log_name or self._run_name()  # in callbacks' locals (StopTrainingOnMaxEpisodes)
         total_timesteps, callback = self._setup_learn(
-            total_timesteps, callback, reset_num_timesteps, tb_log_name or self._run_name(), progress_bar
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
         callback.on_training_start(locals(), globals())
+        self._undumped_step = None
         while self.num_timesteps < total_timesteps:
             if not self._update(callback, log_interval):
                 break
+        if self._undumped_step is not None:  # the last update, when log_interval skipped it
+            self.logger.dump(step=self._undumped_step)
+            self._undumped_step = None
         callback.on_training_end()
         return self
 
@@ -485,7 +533,7 @@ class EpisodicTrainer:
         """One policy update: ask, evaluate, ``on_step`` per rollout, tell, log. False = stop."""
         callback.on_rollout_start()
         t_start = time.perf_counter()
-        thetas = np.asarray(self.strategy.ask(self.n_rollouts), dtype=np.float64)
+        thetas = np.asarray(self.strategy.ask(self.rollouts_per_update), dtype=np.float64)
         rewards, infos, mean_reward = self._evaluate_with_mean(thetas)
         if self._silent_callback:  # nothing listens: skip the per-rollout calls (and their cost)
             self.num_timesteps += len(rewards)
@@ -513,8 +561,11 @@ class EpisodicTrainer:
         self._record(rewards, info, mean_reward, old_mean, old_cov, update_ms, time.perf_counter() - t_start)
         callback.update_locals({"info": info, "strategy_info": info, "policy_mean_reward": mean_reward})
         callback.on_rollout_end()
-        if log_interval > 0 and self._n_updates % log_interval == 0:
+        if self._n_updates == 1 or (log_interval > 0 and self._n_updates % log_interval == 0):
             self.logger.dump(step=self.num_timesteps)
+            self._undumped_step = None
+        else:
+            self._undumped_step = self.num_timesteps
         return True
 
     # ------------------------------------------------------------------ evaluation paths
@@ -667,32 +718,17 @@ class EpisodicTrainer:
             return None
         return int(obs.shape[0])
 
-    # ------------------------------------------------------------------ persistence
-    def save(self, path: str | Path) -> None:
-        """Write a zip: ``data.json`` (settings, counters, RNG states), ``arrays.npz``, ``version.txt``.
+    # ------------------------------------------------------------------ persistence (format: save_util)
+    def save(self, path: PathOrFile) -> None:
+        """Write the model file (see :mod:`trainers.save_util`) to a path or a binary file object.
 
-        Like SB3, ``.zip`` is appended when missing. The env is not saved (pass it to :meth:`load`).
+        Like SB3, ``.zip`` is appended to a path without it. The env is not saved (pass it to :meth:`load`).
         """
-        path = Path(path)
-        if path.suffix != ".zip":
-            path = path.with_name(path.name + ".zip")
         data, arrays = self._get_save_data()
-        buffer = io.BytesIO()
-        np.savez(buffer, **arrays)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-            archive.writestr("data.json", json.dumps(data, default=_json_default, indent=1))
-            archive.writestr("arrays.npz", buffer.getvalue())
-            archive.writestr(
-                "version.txt", f"{FORMAT_NAME} {FORMAT_VERSION}\ndreps_gym {dreps_gym.__version__}\n"
-            )
+        write_model_file(path, data, arrays, f"dreps_gym {dreps_gym.__version__}")
 
     def _get_save_data(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-        if not (hasattr(self.strategy, "get_state") and hasattr(self.strategy, "set_state")):
-            raise TypeError(
-                f"{type(self.strategy).__name__} has no get_state/set_state, so it cannot be saved"
-            )
-        strategy_data, strategy_arrays = self.strategy.get_state()
+        strategy_data, strategy_arrays = self._strategy_state()
         data = {
             "format": FORMAT_NAME,
             "format_version": FORMAT_VERSION,
@@ -714,6 +750,7 @@ class EpisodicTrainer:
                 "image_interval": self.image_interval,
                 "env_kwargs": self.env_kwargs,
             },
+            "env_id": self.env_id,
             "num_timesteps": self.num_timesteps,
             "n_updates": self._n_updates,
             "predict_rng": self._predict_rng.bit_generator.state,
@@ -722,123 +759,220 @@ class EpisodicTrainer:
         arrays.update({f"strategy.{key}": np.asarray(value) for key, value in strategy_arrays.items()})
         return data, arrays
 
+    def _strategy_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        if not (hasattr(self.strategy, "get_state") and hasattr(self.strategy, "set_state")):
+            raise TypeError(
+                f"{type(self.strategy).__name__} has no get_state/set_state, so it cannot be saved"
+            )
+        return self.strategy.get_state()
+
     @classmethod
-    def load(cls, path: str | Path, env: GymLike | None = None, **kwargs: Any) -> EpisodicTrainer:
+    def load(
+        cls,
+        path: PathOrFile,
+        env: GymLike | None = None,
+        device: Any = "auto",
+        custom_objects: Mapping[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> EpisodicTrainer:
         """Rebuild a model saved by :meth:`save`; ``learn(..., reset_num_timesteps=False)`` continues it.
 
-        ``kwargs`` override saved settings (e.g. ``tensorboard_log``, ``verbose``). A strategy that is not
-        in the registry is rebuilt from its saved class, or pass the instance as ``strategy=``.
-        Raises ``ValueError`` for a file that is corrupted or not a dreps-gym model.
+        SB3's signature: ``device`` is accepted and ignored (everything runs on the CPU in numpy);
+        ``custom_objects`` and ``kwargs`` override saved settings (e.g. ``tensorboard_log``, ``verbose``);
+        ``print_system_info`` prints the saved and the current system info as SB3 does; ``force_reset`` is
+        accepted (the env is always reset before training: an episode is one step, none is half done).
+        ``strategy=`` may name the saved strategy (or pass its class or an instance of it, e.g. for a
+        class that cannot be imported); another strategy is refused. Any flaw in the file raises one
+        ``ValueError`` naming the file and the field.
         """
-        data, arrays = read_model_file(path)
-        strat = data["strategy"]
-        settings = {**data["hyperparameters"], **kwargs}
-        if "n_envs" not in kwargs and not isinstance(env, str):
+        del device, force_reset  # accepted for SB3 compatibility (see the docstring)
+        data, arrays, saved_info = read_model_archive(path)
+        name = describe(path)
+        if print_system_info:
+            print("== CURRENT SYSTEM INFO ==")
+            sb3_utils.get_system_info()
+            print("== SAVED MODEL SYSTEM INFO ==")
+            print(saved_info or "(this model file has no system info)")
+        settings = {**data["hyperparameters"], **dict(custom_objects or {}), **kwargs}
+        if "n_envs" not in settings or ("n_envs" not in kwargs and not isinstance(env, str)):
             settings["n_envs"] = 1  # sub-processes are only made from an id; a given env is used as it is
-        strategy: Any = settings.pop("strategy", None)
-        params = dict(strat["params"])
-        if strategy is None:
-            strategy = cls._saved_strategy(strat)
-        elif not isinstance(strategy, str | type):
-            params = {}
-        if cls._fixed_strategy is not None:
-            saved = _canonical_name(str(strat["name"]))
-            if saved != _canonical_name(cls._fixed_strategy):
-                raise ValueError(f"{path} holds a {strat['name']!r} model; load it with EpisodicTrainer.load")
+        strat = data["strategy"]
+        strategy, params = cls._strategy_to_load(name, strat, settings.pop("strategy", None))
+        if cls._fixed_strategy is None:
+            settings["strategy"] = strategy
+        elif _canonical_name(str(strat.get("name"))) != _canonical_name(cls._fixed_strategy):
+            raise ValueError(f"{name} holds a {strat.get('name')!r} model; load it with EpisodicTrainer.load")
+        with field_errors(name, "hyperparameters"):
             model = cls(env, init_mean=arrays["init_mean"], init_std=arrays["init_std"], **settings, **params)
-        else:
-            model = cls(
-                env,
-                strategy=strategy,
-                init_mean=arrays["init_mean"],
-                init_std=arrays["init_std"],
-                **settings,
-                **params,
-            )
-        strategy_arrays = {k[len("strategy.") :]: v for k, v in arrays.items() if k.startswith("strategy.")}
-        model.strategy.set_state(strat["state"], strategy_arrays)
-        model.num_timesteps = int(data["num_timesteps"])
-        model._n_updates = int(data["n_updates"])
-        model._predict_rng.bit_generator.state = data["predict_rng"]
+        model._restore(name, data, arrays)
         return model
 
+    def _restore(self, name: str, data: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> None:
+        """Put a file's strategy state, counters and generator state into this freshly built model."""
+        strategy_arrays = {k[len("strategy.") :]: v for k, v in arrays.items() if k.startswith("strategy.")}
+        _, reference = self._strategy_state()
+        check_strategy_arrays(name, strategy_arrays, reference, self.init_mean.size)
+        with field_errors(name, "strategy.state"):
+            self.strategy.set_state(data["strategy"]["state"], strategy_arrays)
+        self.num_timesteps = int(data["num_timesteps"])
+        self._n_updates = int(data["n_updates"])
+        with field_errors(name, "predict_rng"):
+            self._predict_rng.bit_generator.state = data["predict_rng"]
+        saved_id = data.get("env_id")
+        if self.env_id is None and isinstance(saved_id, str):
+            self.env_id = saved_id
+
+    @classmethod
+    def _strategy_to_load(
+        cls, name: str, strat: Mapping[str, Any], requested: Any
+    ) -> tuple[Any, dict[str, Any]]:
+        """The strategy to build for a saved one, and its parameters; another strategy is an error."""
+        saved = strat.get("name")
+        params = dict(strat["params"])
+        if requested is None:
+            return cls._saved_strategy(name, strat), params
+        saved_class = str(strat["class"]).partition(":")[2]
+        if isinstance(requested, str):
+            same = isinstance(saved, str) and _canonical_name(requested) == _canonical_name(saved)
+        else:
+            kind = requested if isinstance(requested, type) else type(requested)
+            same = kind.__qualname__ == saved_class
+        if not same:
+            raise ValueError(
+                f"{name} holds a {saved!r} model ({saved_class}); strategy={requested!r} cannot load it "
+                "(omit strategy= to rebuild the saved one)"
+            )
+        return requested, (params if isinstance(requested, str | type) else {})
+
     @staticmethod
-    def _saved_strategy(strat: Mapping[str, Any]) -> Any:
-        """The registry name of the saved strategy, else its class (imported from ``module:qualname``)."""
-        name = strat.get("name")
-        if isinstance(name, str) and _canonical_name(name) in _strategy_registry():
-            return name
+    def _saved_strategy(name: str, strat: Mapping[str, Any]) -> Any:
+        """The registry name of the saved strategy, else its class (imported from ``module:qualname``).
+
+        A class is only looked up among already importable modules' attributes and must be a
+        :class:`trainers.base_strategy.Strategy` subclass or have the strategy interface; nothing from
+        the file is executed.
+        """
+        saved = strat.get("name")
+        if isinstance(saved, str) and _canonical_name(saved) in _strategy_registry():
+            return saved
         module_name, _, qualname = str(strat["class"]).partition(":")
         try:
             obj: Any = importlib.import_module(module_name)
             for part in qualname.split("."):
                 obj = getattr(obj, part)
-        except (ImportError, AttributeError) as err:
+        except (ImportError, AttributeError, ValueError) as err:
             raise ValueError(
-                f"cannot rebuild strategy {strat['class']}: {err}; pass the strategy instance as strategy="
+                f"{name}: strategy.class: cannot rebuild strategy {strat['class']}: {err}; pass the "
+                "strategy class or instance as strategy="
             ) from err
+        if not isinstance(obj, type) or not all(hasattr(obj, a) for a in ("ask", "tell", "set_state")):
+            raise ValueError(f"{name}: strategy.class: {strat['class']} is not a strategy class")
         return obj
 
+    # ------------------------------------------------------------------ SB3's parameter API
+    def get_parameters(self) -> dict[str, dict[str, Any]]:
+        """SB3's ``get_parameters``: ``{"policy": {"mean", "cov"}, "strategy": {its arrays, "state"}}``.
 
-def read_model_file(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Read and check a saved model: ``(data, arrays)`` or a ``ValueError`` saying what is wrong."""
-    path = Path(path)
-    if not path.exists() and path.with_name(path.name + ".zip").exists():
-        path = path.with_name(path.name + ".zip")
-    if not path.is_file():
-        raise FileNotFoundError(f"no model file at {path}")
-    if not zipfile.is_zipfile(path):
-        raise ValueError(f"{path} is not a dreps-gym model file (not a zip archive)")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            missing = [m for m in _MEMBERS if m not in archive.namelist()]
-            if missing:
-                raise ValueError(f"{path} is not a dreps-gym model file (missing {', '.join(missing)})")
-            _check_version(path, archive.read("version.txt").decode("utf-8", errors="replace"))
-            data = json.loads(archive.read("data.json").decode("utf-8"))
-            arrays = _read_arrays(archive.read("arrays.npz"))
-    except (
-        zipfile.BadZipFile,
-        zlib.error,
-        json.JSONDecodeError,
-        UnicodeDecodeError,
-        OSError,
-        EOFError,
-    ) as err:
-        raise ValueError(f"{path} is a corrupted dreps-gym model file: {err}") from err
-    except _CorruptArraysError as err:
-        raise ValueError(f"{path} is a corrupted dreps-gym model file: arrays.npz: {err}") from err
-    if not isinstance(data, dict) or data.get("format") != FORMAT_NAME:
-        raise ValueError(f"{path}: data.json is not dreps-gym trainer data")
-    for key in ("strategy", "hyperparameters", "num_timesteps", "n_updates", "predict_rng"):
-        if key not in data:
-            raise ValueError(f"{path} is a corrupted dreps-gym model file: data.json lacks {key!r}")
-    for key in ("init_mean", "init_std"):
-        if key not in arrays:
-            raise ValueError(f"{path} is a corrupted dreps-gym model file: arrays.npz lacks {key!r}")
-    return data, arrays
+        ``strategy`` holds the strategy's state arrays plus, under ``"state"``, the JSON part of its state
+        (counters, generator state) — as SB3's optimizer ``state_dict`` mixes tensors and plain values.
+        Copies, so changing them changes nothing until :meth:`set_parameters`.
+        """
+        data, arrays = self._strategy_state()
+        if _STATE_KEY in arrays:
+            raise TypeError(f"{type(self.strategy).__name__} has an array named {_STATE_KEY!r}")
+        policy = {"mean": np.array(self.policy.mean), "cov": np.array(self.policy.cov)}
+        strategy = {k: np.array(v) for k, v in arrays.items()}
+        strategy[_STATE_KEY] = copy.deepcopy(data)
+        return {"policy": policy, "strategy": strategy}
 
+    def set_parameters(
+        self,
+        load_path_or_dict: PathOrFile | Mapping[str, Any],
+        exact_match: bool = True,
+        device: Any = "auto",
+    ) -> None:
+        """SB3's ``set_parameters`` from :meth:`get_parameters`'s dict or from a model file.
 
-class _CorruptArraysError(Exception):
-    """arrays.npz could not be read (numpy raises ValueError, OSError, ... for a damaged file)."""
+        ``exact_match=True`` needs every entry of :meth:`get_parameters`; with False only the given ones
+        change. ``policy`` arrays set the strategy's ``mean``/``cov`` (a strategy whose policy follows
+        from more state, e.g. CMA-ES, refuses a policy its state does not reproduce: set its ``strategy``
+        entries instead). Bad values raise a ``ValueError`` naming them and leave the model unchanged.
+        ``device`` is accepted and ignored, as SB3 does on the CPU.
+        """
+        del device
+        name = "set_parameters"
+        if isinstance(load_path_or_dict, Mapping):
+            params = {k: dict(v) for k, v in load_path_or_dict.items() if isinstance(v, Mapping)}
+            if len(params) != len(load_path_or_dict):
+                raise ValueError("set_parameters: the dict must map 'policy'/'strategy' to dicts")
+        else:
+            name = describe(load_path_or_dict)
+            data, file_arrays = read_model_file(load_path_or_dict)
+            strategy = {k[9:]: v for k, v in file_arrays.items() if k.startswith("strategy.")}
+            policy = {k: strategy[k] for k in ("mean", "cov") if k in strategy}
+            params = {"policy": policy, "strategy": {**strategy, _STATE_KEY: data["strategy"]["state"]}}
+        self._apply_parameters(name, params, exact_match)
 
-
-def _read_arrays(raw: bytes) -> dict[str, np.ndarray]:
-    try:
-        with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
-            return {key: npz[key] for key in npz.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, AttributeError) as err:
-        raise _CorruptArraysError(str(err)) from err
-
-
-def _check_version(path: Path, text: str) -> None:
-    fields = text.split()
-    if len(fields) < 2 or fields[0] != FORMAT_NAME:
-        raise ValueError(f"{path} is not a dreps-gym model file (version.txt says {text[:40]!r})")
-    if not fields[1].isdigit() or int(fields[1]) != FORMAT_VERSION:
-        raise ValueError(
-            f"{path} uses model format version {fields[1]}; this dreps-gym reads version {FORMAT_VERSION}"
+    def _apply_parameters(
+        self, name: str, params: Mapping[str, Mapping[str, Any]], exact_match: bool
+    ) -> None:
+        """With the strategy's ``state`` given, its arrays replace the current ones (their set may differ,
+        e.g. CMA-ES before and after its first update); without it, they are merged into them."""
+        current = self.get_parameters()
+        old_data = current["strategy"].pop(_STATE_KEY)
+        given = dict(params.get("strategy", {}))
+        full = _STATE_KEY in given
+        unknown = sorted(set(params) - set(current)) + sorted(
+            f"policy.{k}" for k in set(params.get("policy", {})) - set(current["policy"])
         )
+        if not full:
+            unknown += sorted(f"strategy.{k}" for k in set(given) - set(current["strategy"]))
+        if unknown:
+            raise ValueError(f"{name}: unknown parameter(s) {unknown}; expected {self._parameter_names()}")
+        missing = sorted(f"policy.{k}" for k in set(current["policy"]) - set(params.get("policy", {})))
+        if exact_match and (missing or not full):
+            missing += [] if full else ["strategy.state"]
+            raise ValueError(f"{name}: missing parameter(s) {missing} (exact_match=True)")
+        data = given.pop(_STATE_KEY, old_data)
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{name}: strategy.state must be a mapping, got {type(data).__name__}")
+        arrays = {**({} if full else current["strategy"]), **given, **params.get("policy", {})}
+        arrays = {k: np.asarray(v) for k, v in arrays.items()}
+        check_strategy_arrays(name, arrays, current["strategy"], self.init_mean.size)
+        try:
+            with field_errors(name, "strategy"):
+                self.strategy.set_state(copy.deepcopy(dict(data)), arrays)
+            for key, value in params.get("policy", {}).items():
+                if not np.allclose(getattr(self.policy, key), value, rtol=1e-9, atol=1e-12):
+                    raise ValueError(
+                        f"{name}: policy.{key}: {type(self.strategy).__name__} derives its policy from its "
+                        "state; set its 'strategy' entries instead"
+                    )
+        except ValueError:
+            self.strategy.set_state(old_data, current["strategy"])  # leave the model as it was
+            raise
+
+    def _parameter_names(self) -> list[str]:
+        return [f"{group}.{key}" for group, entries in self.get_parameters().items() for key in entries]
+
+    def set_random_seed(self, seed: int | None = None) -> None:
+        """SB3's ``set_random_seed``: re-seed the strategy, ``predict``'s sampling, the env and its space.
+
+        ``None`` does nothing, as in SB3. From here on, two models re-seeded alike draw alike.
+        """
+        if seed is None:
+            return
+        self.seed = _check_int(seed, "seed", 0)
+        rng = getattr(self.strategy, "_rng", None)
+        if isinstance(rng, np.random.Generator):  # seeded in place: pycma's sampler holds this generator
+            rng.bit_generator.state = np.random.default_rng(self.seed).bit_generator.state
+        self._predict_rng = np.random.default_rng([self.seed, 0x5EED])
+        if self.action_space is not None:
+            self.action_space.seed(self.seed)
+        if self.env is not None:
+            self._seed_env(self.seed)
 
 
 def _as_scalar(value: Any) -> float:

@@ -1,0 +1,263 @@
+"""The model-file format of :class:`trainers.trainer.EpisodicTrainer`, kept apart from the training loop.
+
+A model file is a zip archive (like SB3's) with three members, all of them plain data:
+
+* ``version.txt`` — ``dreps-gym-trainer <format version>`` and the dreps-gym version that wrote it;
+* ``data.json`` — settings, counters, random-generator states and the strategy's JSON state;
+* ``arrays.npz`` — the numeric arrays (initial mean/std, the strategy's arrays), read with
+  ``allow_pickle=False``;
+
+plus an optional ``system_info.txt`` (SB3's ``get_system_info``). Nothing in a model file is ever
+unpickled or imported from: a file can only hand numbers, strings and arrays to the code that reads it,
+and every way a file can be wrong ends in one ``ValueError`` that names the file and the field.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import zipfile
+import zlib
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+#: Written into ``version.txt`` and ``data.json``; ``load`` refuses anything else.
+FORMAT_NAME = "dreps-gym-trainer"
+#: Bumped whenever the save layout changes (2: CMA-ES state as arrays, ``system_info.txt``).
+FORMAT_VERSION = 2
+#: Versions this code reads (a version-1 CMA-ES file held a pickle and is refused by the strategy).
+READABLE_VERSIONS = (1, 2)
+MEMBERS = ("data.json", "arrays.npz", "version.txt")
+SYSTEM_INFO = "system_info.txt"
+#: Top-level keys every ``data.json`` has.
+DATA_KEYS = ("strategy", "hyperparameters", "num_timesteps", "n_updates", "predict_rng")
+
+PathOrFile = str | Path | IO[bytes]
+#: Errors that a damaged or hand-edited field turns into inside the code that consumes it.
+_FIELD_ERRORS = (KeyError, TypeError, ValueError, IndexError, AttributeError, np.linalg.LinAlgError)
+
+
+def json_default(obj: Any) -> Any:
+    """Let numpy scalars and arrays inside strategy parameters/state go into JSON."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"cannot store {type(obj).__name__} in a dreps-gym model file")
+
+
+def describe(source: PathOrFile) -> str:
+    """How messages name a model file: its path, or a file object's ``name`` if it has one."""
+    if isinstance(source, (str, Path)):
+        return str(source)
+    return str(getattr(source, "name", "<file object>"))
+
+
+def is_file_object(source: Any) -> bool:
+    return hasattr(source, "read") or hasattr(source, "write")
+
+
+# ---------------------------------------------------------------------------------------------- writing
+def write_model_file(
+    target: PathOrFile, data: Mapping[str, Any], arrays: Mapping[str, np.ndarray], version_line: str
+) -> PathOrFile:
+    """Write the archive to a path (``.zip`` appended when missing, as SB3 does) or a file object."""
+    if not is_file_object(target):
+        path = Path(target)  # type: ignore[arg-type]
+        if path.suffix != ".zip":
+            path = path.with_name(path.name + ".zip")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        target = path
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("data.json", json.dumps(data, default=json_default, indent=1))
+        archive.writestr("arrays.npz", buffer.getvalue())
+        archive.writestr("version.txt", f"{FORMAT_NAME} {FORMAT_VERSION}\n{version_line}\n")
+        archive.writestr(SYSTEM_INFO, system_info_text())
+    return target
+
+
+def system_info_text() -> str:
+    """SB3's system-info block (OS, Python, numpy, ...), saved like SB3 saves it."""
+    from stable_baselines3.common.utils import get_system_info
+
+    return get_system_info(print_info=False)[1]
+
+
+# ---------------------------------------------------------------------------------------------- reading
+def read_model_file(source: PathOrFile) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Read and check a saved model: ``(data, arrays)`` or a ``ValueError`` saying what is wrong."""
+    data, arrays, _ = read_model_archive(source)
+    return data, arrays
+
+
+def read_model_archive(source: PathOrFile) -> tuple[dict[str, Any], dict[str, np.ndarray], str]:
+    """:func:`read_model_file` plus the saved ``system_info.txt`` ("" when the file has none)."""
+    source = _resolve(source)
+    name = describe(source)
+    if not zipfile.is_zipfile(source):
+        raise ValueError(f"{name} is not a dreps-gym model file (not a zip archive)")
+    if is_file_object(source):
+        source.seek(0)  # type: ignore[union-attr]
+    try:
+        with zipfile.ZipFile(source) as archive:
+            missing = [m for m in MEMBERS if m not in archive.namelist()]
+            if missing:
+                raise ValueError(f"{name} is not a dreps-gym model file (missing {', '.join(missing)})")
+            _check_version(name, archive.read("version.txt").decode("utf-8", errors="replace"))
+            data = json.loads(archive.read("data.json").decode("utf-8"))
+            arrays = _read_arrays(archive.read("arrays.npz"))
+            info = (
+                archive.read(SYSTEM_INFO).decode("utf-8", "replace")
+                if SYSTEM_INFO in archive.namelist()
+                else ""
+            )
+    except NotImplementedError as err:  # zipfile's answer to an unsupported compression method
+        raise ValueError(f"{name}: unsupported zip compression ({err}); re-save it with dreps-gym") from err
+    except (
+        zipfile.BadZipFile,
+        zlib.error,
+        json.JSONDecodeError,
+        UnicodeDecodeError,
+        OSError,
+        EOFError,
+    ) as err:
+        raise ValueError(f"{name} is a corrupted dreps-gym model file: {err}") from err
+    except _CorruptArraysError as err:
+        raise ValueError(f"{name} is a corrupted dreps-gym model file: arrays.npz: {err}") from err
+    _check_data(name, data, arrays)
+    return data, arrays, info
+
+
+def _resolve(source: PathOrFile) -> PathOrFile:
+    if is_file_object(source):
+        return source
+    path = Path(source)  # type: ignore[arg-type]
+    if not path.exists() and path.with_name(path.name + ".zip").exists():
+        path = path.with_name(path.name + ".zip")
+    if not path.is_file():
+        raise FileNotFoundError(f"no model file at {path}")
+    return path
+
+
+def _check_data(name: str, data: Any, arrays: Mapping[str, np.ndarray]) -> None:
+    if not isinstance(data, dict) or data.get("format") != FORMAT_NAME:
+        raise ValueError(f"{name}: data.json is not dreps-gym trainer data")
+    for key in DATA_KEYS:
+        if key not in data:
+            raise ValueError(f"{name} is a corrupted dreps-gym model file: data.json lacks {key!r}")
+    for key in ("num_timesteps", "n_updates"):
+        value = data[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ValueError(f"{name}: data.json: {key} must be an integer >= 0, got {value!r}")
+    for key in ("strategy", "hyperparameters"):
+        if not isinstance(data[key], dict):
+            raise ValueError(f"{name}: data.json: {key} must be a mapping, got {type(data[key]).__name__}")
+    strategy = data["strategy"]
+    for key, kind in (("params", dict), ("state", dict), ("class", str)):
+        if not isinstance(strategy.get(key), kind):
+            raise ValueError(f"{name}: data.json: strategy.{key} is missing or not a {kind.__name__}")
+    for key in ("init_mean", "init_std"):
+        if key not in arrays:
+            raise ValueError(f"{name} is a corrupted dreps-gym model file: arrays.npz lacks {key!r}")
+        check_finite(name, key, arrays[key])
+
+
+class _CorruptArraysError(Exception):
+    """arrays.npz could not be read (numpy raises ValueError, OSError, ... for a damaged file)."""
+
+
+def _read_arrays(raw: bytes) -> dict[str, np.ndarray]:
+    """Every array of ``arrays.npz``; object arrays (pickles) are refused by ``allow_pickle=False``."""
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
+            return {key: npz[key] for key in npz.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, AttributeError) as err:
+        raise _CorruptArraysError(str(err)) from err
+    except NotImplementedError as err:
+        raise _CorruptArraysError(f"unsupported compression inside arrays.npz: {err}") from err
+
+
+def _check_version(name: str, text: str) -> None:
+    fields = text.split()
+    if len(fields) < 2 or fields[0] != FORMAT_NAME:
+        raise ValueError(f"{name} is not a dreps-gym model file (version.txt says {text[:40]!r})")
+    if not fields[1].isdigit() or int(fields[1]) not in READABLE_VERSIONS:
+        raise ValueError(
+            f"{name} uses model format version {fields[1]}; this dreps-gym reads version "
+            f"{' or '.join(map(str, READABLE_VERSIONS))}"
+        )
+
+
+# ---------------------------------------------------------------------------------------------- validation
+@contextlib.contextmanager
+def field_errors(name: str, field: str) -> Iterator[None]:
+    """Turn whatever a bad value raises while it is consumed into one ``ValueError`` naming the field."""
+    try:
+        yield
+    except _FIELD_ERRORS as err:
+        message = f"missing {err.args[0]!r}" if isinstance(err, KeyError) and err.args else err
+        raise ValueError(f"{name}: {field}: {message}") from err
+
+
+def check_finite(name: str, field: str, array: np.ndarray) -> None:
+    """Numeric arrays only (no strings, objects), and no NaN/inf among floats."""
+    if array.dtype.kind not in "biuf":
+        raise ValueError(f"{name}: {field} must be a numeric array, got dtype {array.dtype}")
+    if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
+        raise ValueError(f"{name}: {field} holds NaN or inf")
+
+
+def check_strategy_arrays(
+    name: str, arrays: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray], dim: int
+) -> None:
+    """Compare a file's strategy arrays with those of a freshly built strategy of the same kind.
+
+    Every array the fresh strategy has must be present (dotted names such as ``cma.sm.C`` excepted: they
+    mirror a library object whose attributes come and go, and the strategy checks them itself) with the
+    same kind of dtype, the same number of axes and the same sizes after the first axis (the first is a
+    buffer length that grows); the policy's ``mean``/``cov`` must have shape ``(D,)``/``(D, D)``; every
+    float must be finite and every covariance symmetric PD.
+    """
+    for key, value in arrays.items():
+        check_finite(name, f"strategy.{key}", np.asarray(value))
+    for key, ref in reference.items():
+        field = f"strategy.{key}"
+        if key not in arrays:
+            if "." in key:
+                continue
+            raise ValueError(f"{name}: arrays.npz lacks {field!r}")
+        value = arrays[key]
+        check_finite(name, field, value)
+        same_kind = (value.dtype.kind == "f") == (np.asarray(ref).dtype.kind == "f")
+        if not same_kind or value.ndim != np.ndim(ref) or value.shape[1:] != np.shape(ref)[1:]:
+            raise ValueError(
+                f"{name}: {field} has shape {value.shape} and dtype {value.dtype}; expected "
+                f"{np.shape(ref)} ({np.asarray(ref).dtype}) up to the first axis"
+            )
+    expected = {"mean": (dim,), "cov": (dim, dim)}
+    for key, shape in expected.items():
+        if key in arrays and arrays[key].shape != shape:
+            raise ValueError(f"{name}: strategy.{key} has shape {arrays[key].shape}, expected {shape}")
+    for key, value in arrays.items():
+        if key.endswith(("cov", "covs")) and value.ndim >= 2:
+            check_covariances(name, f"strategy.{key}", value)
+
+
+def check_covariances(name: str, field: str, covs: np.ndarray) -> None:
+    """Each trailing ``(D, D)`` matrix must be finite, symmetric and positive definite."""
+    check_finite(name, field, covs)
+    if covs.shape[-1] != covs.shape[-2]:
+        raise ValueError(f"{name}: {field} must hold square matrices, got shape {covs.shape}")
+    for cov in covs.reshape(-1, covs.shape[-1], covs.shape[-1]):
+        if not np.allclose(cov, cov.T, rtol=1e-10, atol=1e-300):
+            raise ValueError(f"{name}: {field} is not symmetric")
+        try:
+            np.linalg.cholesky(cov)
+        except np.linalg.LinAlgError:
+            raise ValueError(f"{name}: {field} is not positive definite") from None
