@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import pickle
+import sys
 import zipfile
 from pathlib import Path
 
@@ -337,3 +338,16 @@ def test_saved_env_id_and_file_objects(tmp_path: Path) -> None:
     assert restored.env_id == MULTIMODAL and restored.env_kwargs == {}
     data, _ = read_model_file(io.BytesIO(buffer.getvalue()))
     assert data["env_id"] == MULTIMODAL
+
+
+def test_a_saved_class_name_never_imports_a_module(saved: Path, tmp_path: Path) -> None:
+    """``strategy.class`` is only looked up among imported modules: importing would run the module."""
+    assert "this" not in sys.modules  # importing ``this`` prints the Zen of Python: a visible side effect
+
+    def edit(data: dict) -> None:
+        data["strategy"].update(name="custom", **{"class": "this:Strategy"})
+
+    edited = _edited(saved, tmp_path / "import.zip", edit)
+    with pytest.raises(ValueError, match=r"import\.zip: strategy\.class: this:Strategy is not a strategy"):
+        EpisodicTrainer.load(edited)
+    assert "this" not in sys.modules

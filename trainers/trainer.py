@@ -43,9 +43,9 @@ from __future__ import annotations
 
 import copy
 import functools
-import importlib
 import inspect
 import math
+import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -848,27 +848,23 @@ class EpisodicTrainer:
 
     @staticmethod
     def _saved_strategy(name: str, strat: Mapping[str, Any]) -> Any:
-        """The registry name of the saved strategy, else its class (imported from ``module:qualname``).
+        """The registry name of the saved strategy, else its class, looked up as ``module:qualname``.
 
-        A class is only looked up among already importable modules' attributes and must be a
-        :class:`trainers.base_strategy.Strategy` subclass or have the strategy interface; nothing from
-        the file is executed.
+        The module must already be imported: a model file never makes Python import (run) a module, so a
+        class of your own is found once the code that defines it is loaded, or pass it as ``strategy=``.
         """
         saved = strat.get("name")
         if isinstance(saved, str) and _canonical_name(saved) in _strategy_registry():
             return saved
         module_name, _, qualname = str(strat["class"]).partition(":")
-        try:
-            obj: Any = importlib.import_module(module_name)
-            for part in qualname.split("."):
-                obj = getattr(obj, part)
-        except (ImportError, AttributeError, ValueError) as err:
-            raise ValueError(
-                f"{name}: strategy.class: cannot rebuild strategy {strat['class']}: {err}; pass the "
-                "strategy class or instance as strategy="
-            ) from err
+        obj: Any = sys.modules.get(module_name)
+        for part in qualname.split(".") if obj is not None else ():
+            obj = getattr(obj, part, None)
         if not isinstance(obj, type) or not all(hasattr(obj, a) for a in ("ask", "tell", "set_state")):
-            raise ValueError(f"{name}: strategy.class: {strat['class']} is not a strategy class")
+            raise ValueError(
+                f"{name}: strategy.class: {strat['class']} is not a strategy class of an imported module; "
+                "import the module that defines it, or pass the class or an instance as strategy="
+            )
         return obj
 
     # ------------------------------------------------------------------ SB3's parameter API
