@@ -127,3 +127,56 @@ def test_valid_options_reach_pycma_and_other_parameters_are_checked() -> None:
     for bad in ({"restarts": -1}, {"incpopsize": 0.5}, {"popsize": 1}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             make_strategy("cmaes", np.zeros(2), np.eye(2), **bad)
+
+
+def _trained_state() -> tuple[dict, dict]:
+    strategy = make_strategy("cmaes", np.zeros(3), np.eye(3), seed=0)
+    for _ in range(3):
+        thetas = strategy.ask()
+        strategy.tell(thetas, rastrigin_reward(thetas))
+    return strategy.get_state()
+
+
+def _nan_c(data: dict, arrays: dict) -> None:
+    arrays["cma.sm.C"] = np.full((3, 3), np.nan)
+
+
+def _wrong_path_shape(data: dict, arrays: dict) -> None:
+    arrays["cma.adapt_sigma.ps"] = np.zeros(4)  # the evolution path of σ
+
+
+def _replace_a_method(data: dict, arrays: dict) -> None:
+    data["cma"]["kinds"]["sm.eigenmethod"] = "scalar"
+    data["cma"]["values"]["sm.eigenmethod"] = "os.system"
+
+
+def _outside_pycma(data: dict, arrays: dict) -> None:
+    data["cma"]["kinds"]["opts.randn"] = "scalar"
+    data["cma"]["values"]["opts.randn"] = None
+
+
+def _pickle_blob(data: dict, arrays: dict) -> None:
+    arrays["cma_pickle"] = np.zeros(10, dtype=np.uint8)
+
+
+def _huge_dimension(data: dict, arrays: dict) -> None:
+    data["cma"]["values"]["N"] = 10**9
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (_nan_c, r"cma\.sm\.C"),
+        (_wrong_path_shape, r"cma\.adapt_sigma\.ps has shape \(4,\)"),
+        (_replace_a_method, r"cma\.sm\.eigenmethod would replace pycma's"),
+        (_outside_pycma, r"cma\.opts\.randn is not part of pycma's search state"),
+        (_pickle_blob, r"unexpected array\(s\) \['cma_pickle'\]"),
+        (_huge_dimension, r"cma\.N is 1000000000"),
+    ],
+)
+def test_hand_edited_pycma_state_is_refused_naming_the_field(edit: object, message: str) -> None:
+    data, arrays = _trained_state()
+    edit(data, arrays)  # type: ignore[operator]
+    fresh = make_strategy("cmaes", np.zeros(3), np.eye(3), seed=0)
+    with pytest.raises(ValueError, match=message):
+        fresh.set_state(data, arrays)

@@ -297,6 +297,8 @@ class CMAES(Strategy):
 
     def _check_restored(self, arrays: Mapping[str, np.ndarray]) -> None:
         """pycma's restored distribution must be finite and PD, and agree with the saved policy."""
+        if self.dim != self._es.N or np.shape(self._es.mean) != (self.dim,):
+            raise ValueError(f"CMA-ES state: cma.N is {self._es.N}, the policy has dimension {self.dim}")
         for attr in ("mean", "sigma", "pc"):
             if not np.all(np.isfinite(np.asarray(getattr(self._es, attr), dtype=float))):
                 raise ValueError(f"CMA-ES state: cma.{attr} holds NaN or inf")
@@ -421,7 +423,7 @@ def _restore(es: Any, kinds: Any, values: Any, arrays: Mapping[str, np.ndarray])
         current = getattr(owner, attr, None)
         if current is not None and _classify(current) is None:
             raise ValueError(f"CMA-ES state: cma.{path} would replace pycma's {type(current).__name__}")
-        if isinstance(current, np.ndarray) and isinstance(value, np.ndarray) and current.ndim != value.ndim:
+        if isinstance(current, np.ndarray) and isinstance(value, np.ndarray) and current.shape != value.shape:
             raise ValueError(f"CMA-ES state: cma.{path} has shape {value.shape}, pycma's has {current.shape}")
         setattr(owner, attr, value)
         restored[path] = value
