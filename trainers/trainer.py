@@ -192,7 +192,9 @@ class EpisodicTrainer:
         model that will just ``predict`` (then ``init_mean`` fixes the dimension; see :meth:`set_env`).
     :param strategy: a registry name (``"reps"``, ``"ndreps"``/``"nreps"``, ``"dreps"``), a strategy class,
         or a strategy instance (see the module docstring).
-    :param n_rollouts: rollouts per policy update (N).
+    :param n_rollouts: rollouts per policy update (N) for strategies that take any batch (the REPS
+        family); a strategy with a ``batch_size`` (CMA-ES: its population) fixes the batch itself, see
+        :attr:`rollouts_per_update`.
     :param init_mean: initial policy mean (default zeros).
     :param init_std: initial standard deviation, a scalar or one per parameter (covariance diagonal).
     :param tensorboard_log: folder for TensorBoard runs (``None``: no TensorBoard).
