@@ -8,11 +8,13 @@ rollout, every episode lasts exactly one step, and the observation is a constant
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ClosedEnvironmentError
 
 BatchInfo = dict[str, np.ndarray]
 
@@ -27,6 +29,15 @@ class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
     single-rollout and the batched paths can never disagree.
 
     Observation: a constant context ``np.zeros(1, dtype=float32)`` (these tasks are context-free).
+
+    Empty batches: ``evaluate_batch`` of a ``(0, D)`` array returns rewards of shape ``(0,)`` and the same
+    info keys as any other batch, each an empty array of the usual dtype and trailing shape. It runs no
+    rollout for the caller (one probe rollout per env, done once and undone, finds the info's layout)
+    and leaves what ``render`` shows unchanged.
+
+    Closing: after ``close()`` every use (``reset``, ``step``, ``evaluate_batch``, ``render``,
+    ``render_trajectory``) raises ``gymnasium.error.ClosedEnvironmentError``; nothing is reopened.
+    ``close()`` itself may be called any number of times.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -44,15 +55,19 @@ class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
         self._context = np.zeros(1, dtype=np.float32)
         self._last_batch: np.ndarray | None = None
         self._last_rewards: np.ndarray | None = None
+        self._empty_info: BatchInfo | None = None
+        self._closed = False
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        self.ensure_open("reset")
         super().reset(seed=seed)
         return self._context.copy(), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self.ensure_open("step")
         rewards, info = self.evaluate_batch(np.asarray(action, dtype=np.float64)[None, ...])
         step_info = {key: _scalar_or_array(value[0]) for key, value in info.items()}
         return self._context.copy(), float(rewards[0]), True, False, step_info
@@ -69,7 +84,10 @@ class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
         Rows are checked (finite, right length) and clipped to the action space; ``info["clipped"]``
         says which rows were. Raises ``ValueError`` on bad input instead of returning garbage.
         """
+        self.ensure_open("evaluate_batch")
         thetas = self.check_actions(thetas)
+        if len(thetas) == 0:
+            return np.zeros(0), self._empty_batch_info()
         clipped = np.clip(thetas, self.action_space.low, self.action_space.high)
         was_clipped = np.any(clipped != thetas, axis=1)
         rewards, info = self._evaluate_batch(clipped)
@@ -81,9 +99,29 @@ class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
         self._last_batch, self._last_rewards = clipped, rewards
         return rewards, {**info, "clipped": was_clipped}
 
+    def _empty_batch_info(self) -> BatchInfo:
+        """The info of an empty batch: every key of a real batch's info, as a length-0 array.
+
+        Its layout comes from one probe rollout of the action box's centre; the attributes that rollout
+        changed (what ``render`` shows) are put back, so the probe is invisible.
+        """
+        if self._empty_info is None:
+            saved = dict(vars(self))
+            centre = 0.5 * (self.action_space.low + self.action_space.high).astype(np.float64)
+            try:
+                _, info = self._evaluate_batch(centre[None, :])
+            finally:
+                vars(self).update(saved)
+            info = {**info, "clipped": np.zeros(1, dtype=bool)}
+            self._empty_info = {key: np.asarray(value)[:0] for key, value in info.items()}
+        return {key: value.copy() for key, value in self._empty_info.items()}
+
     def check_actions(self, thetas: np.ndarray) -> np.ndarray:
         """Return ``thetas`` as a float64 ``(n, D)`` array or raise ``ValueError`` naming the problem."""
-        arr = np.asarray(thetas, dtype=np.float64)
+        try:
+            arr = np.asarray(thetas, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"action must be an array of numbers, got {type(thetas).__name__}") from err
         dim = self.param_dim
         if arr.ndim == 1:
             arr = arr[None, :]
@@ -96,10 +134,44 @@ class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
     def _evaluate_batch(self, thetas: np.ndarray) -> tuple[np.ndarray, BatchInfo]:
         raise NotImplementedError
 
+    # ------------------------------------------------------------------ life cycle
+    def ensure_open(self, action: str) -> None:
+        """Raise ``ClosedEnvironmentError`` if the env was closed (``action`` names what was tried)."""
+        if self._closed:
+            raise ClosedEnvironmentError(f"{type(self).__name__}.{action}() called after close()")
+
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` has been called."""
+        return self._closed
+
+    def close(self) -> None:
+        """Free what the env holds; afterwards every use raises (see the class docstring)."""
+        self._closed = True
+        super().close()
+
     # ------------------------------------------------------------------ rendering support
-    def set_render_policy(self, mean: np.ndarray, cov: np.ndarray) -> None:
-        """Tell the renderer which Gaussian policy to draw (trainers call this; optional)."""
+    def set_render_policy(
+        self,
+        mean: np.ndarray,
+        cov: np.ndarray,
+        clusters_low: Sequence[tuple[np.ndarray, np.ndarray]] = (),
+        clusters_high: Sequence[tuple[np.ndarray, np.ndarray]] = (),
+    ) -> None:
+        """Tell the renderer which Gaussian policy to draw and, optionally, the last update's repulsive
+        (``clusters_low``) and attractive (``clusters_high``) clusters as ``(mean, cov)`` pairs — the
+        ``info["clusters_low"]``/``info["clusters_high"]`` of a DREPS ``tell``. Trainers call this."""
         self._render_policy = (np.asarray(mean, dtype=np.float64), np.asarray(cov, dtype=np.float64))
+        self._render_clusters = tuple(
+            [(np.asarray(m, dtype=np.float64), np.asarray(c, dtype=np.float64)) for m, c in group]
+            for group in (clusters_low, clusters_high)
+        )
+
+    def render_clusters(
+        self,
+    ) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[tuple[np.ndarray, np.ndarray]]]:
+        """The (low, high) clusters set by :meth:`set_render_policy` (empty lists if none)."""
+        return getattr(self, "_render_clusters", ([], []))
 
     def render_policy(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The policy set by :meth:`set_render_policy`, else the Gaussian of the last batch, else None."""

@@ -5,21 +5,56 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from envs import checks
 from envs.episodic import BatchInfo, EpisodicEnv
-from envs.render import CanvasRenderer
+from envs.render import ELLIPSE_COLOURS, CanvasRenderer, Colour
+
+POLICY_COLOUR: Colour = ELLIPSE_COLOURS[0]
+LOW_COLOUR: Colour = (230, 40, 230)
+HIGH_COLOUR: Colour = (250, 250, 250)
 
 #: Radius of the default triangle of optima around the origin.
 DEFAULT_RADIUS = 1.5
 #: Half-width of the action Box; the paper's runs (N(0, I) start, three optima at radius 1.5) never clip.
 ACTION_LIMIT = 20.0
+#: Eq. (12)'s weights: the distance to the optima's mean counts 10/3 per optimum (10 for the paper's
+#: three), the distance to each optimum 5.
+CENTRE_WEIGHT_PER_OPTIMUM = 10.0 / 3.0
+OPTIMUM_WEIGHT = 5.0
 
 
-def default_optima(dim: int = 2, radius: float = DEFAULT_RADIUS) -> np.ndarray:
-    """Three optima on an equilateral triangle of the given radius in the first two coordinates."""
-    angles = np.radians([90.0, 210.0, 330.0])
-    optima = np.zeros((3, dim))
-    optima[:, 0], optima[:, 1] = radius * np.cos(angles), radius * np.sin(angles)
+def default_optima(dim: int = 2, radius: float = DEFAULT_RADIUS, n_optima: int = 3) -> np.ndarray:
+    """``n_optima`` (K) optima at distance ``radius`` from the origin, all equivalent by symmetry.
+
+    K ≤ 3, or too few dimensions for a simplex (D < K − 1): a regular K-gon in the first two coordinates,
+    first vertex on +y (K = 3 is the paper's triangle, vertices at 90°, 210°, 330°). Otherwise a regular
+    simplex in the first K − 1 coordinates, so every pair of optima is equally far apart. Either way a
+    symmetry of the set maps any optimum onto any other, hence all have the same reward.
+    """
+    dim = checks.integer("dim", dim, 2)
+    n_optima = checks.integer("n_optima", n_optima, 1)
+    radius = checks.real("radius", radius, 0.0, ACTION_LIMIT / 2, strict_low=True)
+    optima = np.zeros((n_optima, dim))
+    if n_optima <= 3 or dim < n_optima - 1:
+        angles = np.radians(90.0 + 360.0 * np.arange(n_optima) / n_optima)
+        optima[:, 0], optima[:, 1] = radius * np.cos(angles), radius * np.sin(angles)
+    else:
+        optima[:, : n_optima - 1] = radius * _simplex_vertices(n_optima)
     return optima
+
+
+def _simplex_vertices(k: int) -> np.ndarray:
+    """``(k, k − 1)`` vertices of a regular simplex with unit circumradius, centred at the origin.
+
+    The vertices are the standard basis vectors of R^k expressed in the Helmert basis of the plane
+    orthogonal to (1, …, 1): deterministic, and exactly centred.
+    """
+    helmert = np.zeros((k - 1, k))
+    for row in range(1, k):
+        helmert[row - 1, :row] = 1.0
+        helmert[row - 1, row] = -row
+        helmert[row - 1] /= np.sqrt(row * (row + 1.0))
+    return helmert.T / np.sqrt((k - 1) / k)
 
 
 def distances_to(thetas: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -28,12 +63,19 @@ def distances_to(thetas: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def reward_from_distances(to_centre: np.ndarray, to_optima: np.ndarray) -> np.ndarray:
-    """Eq. (12) given the distances to the optima's mean ``(n,)`` and to each optimum ``(n, K)``."""
-    return 10.0 * to_centre - 5.0 * to_optima.sum(axis=1)
+    """Eq. (12) given the distances to the optima's mean ``(n,)`` and to each of the K optima ``(n, K)``.
+
+    ``(10K/3)‖ψ̄ − θ‖ − 5 Σ_i ‖ψ_i − θ‖``: for K = 3 exactly the paper's ``10‖ψ̄ − θ‖ − 5 Σ_i ‖ψ_i − θ‖``.
+    Keeping the paper's weight *per optimum* is what keeps every optimum a local maximum for other K:
+    with a fixed 10, the pull of four other optima (5 each) outweighs the centre's push at a vertex of
+    a 5-simplex (10 − 20·√(5/8) ≈ −5.8, steeper than the optimum's own cone of 5).
+    """
+    centre_weight = CENTRE_WEIGHT_PER_OPTIMUM * to_optima.shape[1]
+    return centre_weight * to_centre - OPTIMUM_WEIGHT * to_optima.sum(axis=1)
 
 
 def multimodal_reward(thetas: np.ndarray, optima: np.ndarray) -> np.ndarray:
-    """Eq. (12): ``10‖ψ̄ − θ‖ − 5 Σ_i ‖ψ_i − θ‖`` for each row of ``thetas``, ψ̄ the optima's mean."""
+    """Eq. (12) for each row of ``thetas`` (see :func:`reward_from_distances`), ψ̄ the optima's mean."""
     thetas = np.atleast_2d(thetas)
     to_centre = np.linalg.norm(thetas - optima.mean(axis=0), axis=1)
     return reward_from_distances(to_centre, distances_to(thetas, optima))
@@ -67,19 +109,29 @@ class MultimodalEnv(EpisodicEnv):
     ## Arguments
     ``psi``: ``(K, D)`` optima (default: three on a triangle of radius 1.5 around the origin, D=2);
     ``dim``: dimension when ``psi`` is not given (extra coordinates of the default optima are 0);
+    ``n_optima`` (K) and ``radius``: the default optima (:func:`default_optima`; ignored with ``psi``);
     ``render_mode``: ``"rgb_array"`` draws the landscape (first two coordinates), the last batch of
-    samples and the policy's 2-σ ellipse (the one set by ``set_render_policy``, else the batch's).
+    samples, the policy's 2-σ ellipse (the one set by ``set_render_policy``, else the batch's) and the
+    clusters given to ``set_render_policy``.
+
+    ``dim`` must be an integer ≥ 2 (``TypeError`` for 2.7, ``ValueError`` for 0 or 1): eq. (12) needs
+    its optima spread in at least two dimensions to have K equal maxima with a low valley between them.
+
+    N-D family (the paper's scalability study): ``MultimodalEnv(dim=D, n_optima=K)``, e.g. D = 5, 10, 20
+    and K = 3, 5. All K optima have the same reward, :attr:`optimum_reward`, and each is a local (and,
+    checked numerically, global) maximum; the centre weight is 10K/3 (see :func:`reward_from_distances`).
     """
 
-    def __init__(self, psi: np.ndarray | None = None, dim: int = 2, render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        psi: np.ndarray | None = None,
+        dim: int = 2,
+        render_mode: str | None = None,
+        n_optima: int = 3,
+        radius: float = DEFAULT_RADIUS,
+    ) -> None:
         super().__init__(render_mode)
-        optima = default_optima(int(dim)) if psi is None else np.array(psi, dtype=np.float64)
-        if optima.ndim != 2 or optima.shape[0] < 1 or optima.shape[1] < 1:
-            raise ValueError(f"psi must be a (K, D) array of optima, got shape {optima.shape}")
-        if not np.all(np.isfinite(optima)):
-            raise ValueError("psi contains NaN or inf")
-        if np.any(np.abs(optima) >= ACTION_LIMIT):
-            raise ValueError(f"psi must lie inside the action box |θ_i| < {ACTION_LIMIT}")
+        optima = default_optima(dim, radius, n_optima) if psi is None else _check_psi(psi)
         self.psi = optima
         self._centre = optima.mean(axis=0)
         dim = optima.shape[1]
@@ -88,7 +140,8 @@ class MultimodalEnv(EpisodicEnv):
 
     @property
     def optimum_reward(self) -> float:
-        """The best reward over the optima (the global maximum for the default triangle)."""
+        """The best reward over the optima: the global maximum for the default optima (any D, K), where
+        every optimum has this same reward (tests check it numerically)."""
         return float(multimodal_reward(self.psi, self.psi).max())
 
     def _evaluate_batch(self, thetas: np.ndarray) -> tuple[np.ndarray, BatchInfo]:
@@ -98,6 +151,9 @@ class MultimodalEnv(EpisodicEnv):
         return rewards, {"nearest_optimum": nearest, "distance": distances[np.arange(len(thetas)), nearest]}
 
     def render(self) -> np.ndarray | None:
+        """The landscape (first two coordinates), the last batch, the policy's 2-σ ellipse (red) and the
+        last update's clusters given to :meth:`set_render_policy` (repulsive magenta, attractive white)."""
+        self.ensure_open("render")
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
@@ -106,9 +162,12 @@ class MultimodalEnv(EpisodicEnv):
             )
         samples = None if self._last_batch is None else self._last_batch[:, :2]
         policy = self.render_policy()
-        ellipse = None if policy is None else (policy[0][:2], policy[1][:2, :2])
-        ellipses = [] if ellipse is None else [ellipse]
-        return self._renderer.draw(samples=samples, ellipses=ellipses, marks=self.psi[:, :2])
+        low, high = self.render_clusters()
+        ellipses = ([] if policy is None else [policy]) + list(low) + list(high)
+        colours = [POLICY_COLOUR] * (policy is not None) + [LOW_COLOUR] * len(low) + [HIGH_COLOUR] * len(high)
+        return self._renderer.draw(
+            samples=samples, ellipses=ellipses, marks=self.psi[:, :2], ellipse_colours=colours
+        )
 
     def _lift(self, points: np.ndarray) -> np.ndarray:
         """Embed 2-D plot points into the task's space (other coordinates at the optima's mean)."""
@@ -118,3 +177,19 @@ class MultimodalEnv(EpisodicEnv):
 
     def close(self) -> None:
         self._renderer = None
+        super().close()
+
+
+def _check_psi(psi: object) -> np.ndarray:
+    """User-given optima as a finite ``(K, D)`` array inside the action box, D ≥ 2."""
+    try:
+        optima = np.array(psi, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise TypeError(f"psi must be a (K, D) array of numbers, got {psi!r}") from err
+    if optima.ndim != 2 or optima.shape[0] < 1 or optima.shape[1] < 2:
+        raise ValueError(f"psi must be a (K >= 1, D >= 2) array of optima, got shape {optima.shape}")
+    if not np.all(np.isfinite(optima)):
+        raise ValueError("psi contains NaN or inf")
+    if np.any(np.abs(optima) >= ACTION_LIMIT):
+        raise ValueError(f"psi must lie inside the action box |θ_i| < {ACTION_LIMIT}")
+    return optima

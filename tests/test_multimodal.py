@@ -47,7 +47,8 @@ def test_nd_version_and_custom_optima() -> None:
     env = MultimodalEnv(dim=5)
     assert env.action_space.shape == (5,)
     custom = MultimodalEnv(psi=[[1.0, 1.0, 1.0], [-1.0, -1.0, -1.0]])
-    assert custom.optimum_reward == pytest.approx(-5 * np.sqrt(12.0) + 10 * np.sqrt(3.0))
+    # K = 2: the centre term weighs 10K/3 = 20/3 (10 for the paper's K = 3)
+    assert custom.optimum_reward == pytest.approx(-5 * np.sqrt(12.0) + 20 / 3 * np.sqrt(3.0))
 
 
 def test_render_shows_landscape_samples_and_policy() -> None:

@@ -9,7 +9,6 @@ knock bottles, paths around both bottles on one side, and the wanted S paths bet
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -17,9 +16,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from gymnasium import spaces
 
+from envs import checks
 from envs.dmp import DMP
 from envs.episodic import BatchInfo, EpisodicEnv
-from envs.wam.model import TOOL_LENGTH, TOOL_RADIUS, WamKinematics
+from envs.wam.geometry import BottleLayout, make_layout
+from envs.wam.model import TOOL_LENGTH, WamKinematics
 
 if TYPE_CHECKING:  # PyBullet is imported only when the pybullet backend is built
     from envs.wam.sim import BottleScene, BulletSim, WamRobot
@@ -33,42 +34,14 @@ BACKENDS = ("pybullet", "kinematic")
 N_BASIS = 10
 #: Sampling interval of the DMP path (s); the physics step must divide it.
 PATH_DT = 0.01
+#: Largest accepted ``along_scale``/``lateral_scale`` (m per unit θ): 1 m already exceeds the arm's reach.
+MAX_SCALE = 1.0
+#: Largest accepted ``action_bound`` and ``motion_time`` / ``settle_time`` (s): sanity limits that keep
+#: ``scale · bound`` and the number of physics steps finite and small.
+MAX_ACTION_BOUND = 1e3
+MAX_MOTION_TIME = 60.0
 #: A joint configuration with the tool pointing down in front of the robot: the IK seed and rest posture.
 REST_JOINTS = np.array([0.0, 0.98, 0.0, 2.25, 0.0, -0.09, 0.0])
-
-
-@dataclass(frozen=True)
-class BottleLayout:
-    """Geometry of the bottle task in world coordinates (metres, kilograms).
-
-    The table top is the plane z = 0 and the robot stands on it at the origin. Defaults: two 0.5 l
-    water bottles on the line from ``start`` to ``goal``; the tool tip moves at ``tool_height``, below
-    the bottles' tops and above their centres of mass, so touching one pushes it over.
-    """
-
-    start: tuple[float, float] = (0.5, -0.35)
-    goal: tuple[float, float] = (0.5, 0.35)
-    #: Where the bottles stand, as fractions of the way from start to goal.
-    bottle_fractions: tuple[float, ...] = (0.3, 0.7)
-    bottle_radius: float = 0.0325
-    bottle_height: float = 0.2
-    bottle_mass: float = 0.5
-    tool_radius: float = TOOL_RADIUS
-    tool_height: float = 0.10
-    table_size: tuple[float, float, float] = (1.0, 1.4, 0.05)
-    table_center: tuple[float, float] = (0.45, 0.0)
-    #: Radial range (around the robot's base axis) in which the tool tip can be placed, tool down, at
-    #: ``tool_height``; commanded paths are clipped into it (the arm is 0.85 m long at full stretch).
-    reach: tuple[float, float] = (0.3, 0.8)
-    #: The tool stays in front of the robot (world x at least this, before the radial clip), so a wild
-    #: path never wraps around the base, whose joint cannot follow it (±2.6 rad).
-    front: float = 0.2
-
-    @property
-    def bottle_positions(self) -> np.ndarray:
-        """``(n_bottles, 2)`` world xy of the bottle centres."""
-        start, goal = np.asarray(self.start), np.asarray(self.goal)
-        return np.array([start + f * (goal - start) for f in self.bottle_fractions])
 
 
 @dataclass(frozen=True)
@@ -163,22 +136,27 @@ class WamBottlesEnv(EpisodicEnv):
         layout: BottleLayout | Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(render_mode)
-        if reward not in REWARDS:
-            raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if not (action_bound > 0 and along_scale >= 0 and lateral_scale >= 0 and settle_time >= 0):
-            raise ValueError("action_bound must be positive and the scales and settle_time non-negative")
-        steps_per_sample = PATH_DT / physics_time_step if physics_time_step > 0 else 0.0
-        if steps_per_sample < 1 or abs(steps_per_sample - round(steps_per_sample)) > 1e-9:
+        self.reward_kind = checks.choice("reward", reward, REWARDS)
+        self.backend = checks.choice("backend", backend, BACKENDS)
+        along_scale = checks.real("along_scale", along_scale, 0.0, MAX_SCALE)
+        lateral_scale = checks.real("lateral_scale", lateral_scale, 0.0, MAX_SCALE)
+        action_bound = checks.real("action_bound", action_bound, 0.0, MAX_ACTION_BOUND, strict_low=True)
+        self.motion_time = checks.real("motion_time", motion_time, 0.0, MAX_MOTION_TIME, strict_low=True)
+        if abs(self.motion_time / PATH_DT - round(self.motion_time / PATH_DT)) > 1e-6:
+            raise ValueError(
+                f"motion_time must be a multiple of the path's {PATH_DT} s sampling, got {motion_time}"
+            )
+        self.settle_time = checks.real("settle_time", settle_time, 0.0, MAX_MOTION_TIME)
+        self.physics_time_step = checks.real(
+            "physics_time_step", physics_time_step, 0.0, PATH_DT, strict_low=True
+        )
+        steps_per_sample = PATH_DT / self.physics_time_step
+        if abs(steps_per_sample - round(steps_per_sample)) > 1e-9:
             raise ValueError(
                 f"physics_time_step must divide the path's {PATH_DT} s sampling, got {physics_time_step}"
             )
-        self.layout = _make_layout(layout)
-        self.reward_kind, self.backend = reward, backend
-        self.info_paths = bool(info_paths)
-        self.motion_time, self.settle_time = float(motion_time), float(settle_time)
-        self.physics_time_step = float(physics_time_step)
+        self.info_paths = checks.flag("info_paths", info_paths)
+        self.layout = make_layout(layout)
         self.action_space = spaces.Box(-action_bound, action_bound, shape=(2 * N_BASIS,), dtype=np.float32)
         self._setup_task_frame()
         self._setup_dmp(along_scale, lateral_scale)
@@ -352,6 +330,7 @@ class WamBottlesEnv(EpisodicEnv):
     # ------------------------------------------------------------------ rendering and clean-up
     def render(self) -> np.ndarray | None:
         """Top view: table, bottles (red when down), the start–goal line and the last executed path."""
+        self.ensure_open("render")
         if self.render_mode is None:
             return None
         width, height, view_width = 320, 400, 1.0
@@ -448,18 +427,3 @@ def _segment_distance(paths: np.ndarray, point: np.ndarray) -> np.ndarray:
     t = np.clip(np.einsum("ntk,ntk->nt", point - a, ab) / denom, 0.0, 1.0)
     offset = a + t[..., None] * ab - point
     return np.sqrt(np.min(np.einsum("ntk,ntk->nt", offset, offset), axis=1))
-
-
-def _make_layout(layout: BottleLayout | Mapping[str, Any] | None) -> BottleLayout:
-    """A :class:`BottleLayout` from None (the defaults), itself, or a mapping of its fields."""
-    if layout is None or isinstance(layout, BottleLayout):
-        return layout or BottleLayout()
-    if not isinstance(layout, Mapping):
-        raise ValueError(f"layout must be a BottleLayout or a mapping of its fields, got {layout!r}")
-    names = {f.name for f in dataclasses.fields(BottleLayout)}
-    unknown = sorted(set(layout) - names)
-    if unknown:
-        raise ValueError(f"unknown layout field(s): {', '.join(unknown)} (known: {', '.join(sorted(names))})")
-    return BottleLayout(
-        **{key: tuple(value) if isinstance(value, list) else value for key, value in layout.items()}
-    )

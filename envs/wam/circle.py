@@ -451,6 +451,7 @@ class WamCircleEnv(EpisodicEnv):
     def render(self) -> np.ndarray | None:
         """Side view (PyBullet TinyRenderer): the arm at the end of the last rollout (of the
         demonstration before any), the fitted circle in green and the last wrist path in orange."""
+        self.ensure_open("render")
         if self.render_mode is None:
             return None
         sim, robot = self._simulation()

@@ -19,7 +19,7 @@ from pybullet_utils import bullet_client
 from envs.wam.model import N_JOINTS
 
 if TYPE_CHECKING:
-    from envs.wam.bottles import BottleLayout
+    from envs.wam.geometry import BottleLayout
 
 URDF_PATH = Path(__file__).resolve().parent / "assets" / "wam7.urdf"
 #: Names of the WAM's actuated joints and of the tool-tip link in the URDF.
