@@ -9,17 +9,18 @@ knock bottles, paths around both bottles on one side, and the wanted S paths bet
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ClosedEnvironmentError
 
 from envs import checks
 from envs.dmp import DMP
 from envs.episodic import BatchInfo, EpisodicEnv
-from envs.wam.geometry import BottleLayout, make_layout
+from envs.wam.geometry import BOTTLE_RGBA, DOWN_RGBA, BottleLayout, make_layout
 from envs.wam.model import TOOL_LENGTH, WamKinematics
 
 if TYPE_CHECKING:  # PyBullet is imported only when the pybullet backend is built
@@ -40,6 +41,8 @@ MAX_SCALE = 1.0
 #: ``scale · bound`` and the number of physics steps finite and small.
 MAX_ACTION_BOUND = 1e3
 MAX_MOTION_TIME = 60.0
+#: Camera of :meth:`WamBottlesEnv.render_trajectory`: offset of the eye from the table centre (m).
+CAMERA_OFFSET = np.array([1.1, -0.75, 0.75])
 #: A joint configuration with the tool pointing down in front of the robot: the IK seed and rest posture.
 REST_JOINTS = np.array([0.0, 0.98, 0.0, 2.25, 0.0, -0.09, 0.0])
 
@@ -286,15 +289,21 @@ class WamBottlesEnv(EpisodicEnv):
         seeds[:, 0] = np.arctan2(targets[:, 1], targets[:, 0])
         return self.kinematics.inverse(targets, seeds, rest_joints=seeds, iterations=12).joints
 
-    def _simulate_batch(self, paths_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Run every path in PyBullet; IK for the whole batch is solved at once on every 2nd point."""
+    def _key_joints(self, paths_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Times ``(K,)`` and joints ``(n, K, 7)`` of every 2nd path point (IK for the batch at once)."""
         n, T, _ = paths_uv.shape
         keyframes = np.arange(0, T, 2)
         if keyframes[-1] != T - 1:
             keyframes = np.append(keyframes, T - 1)
         world = self.to_world(paths_uv)
         joints = self._solve_ik(world[:, keyframes].reshape(-1, 2)).reshape(n, len(keyframes), 7)
-        key_times = self.dmp.times[keyframes]
+        return self.dmp.times[keyframes], joints
+
+    def _simulate_batch(self, paths_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Run every path in PyBullet, one after the other from the same saved start state."""
+        n = len(paths_uv)
+        world = self.to_world(paths_uv)
+        key_times, joints = self._key_joints(paths_uv)
         down = np.zeros((n, len(self.bottles_uv)), dtype=bool)
         executed = np.empty_like(world)
         tracking = np.empty(n)
@@ -303,11 +312,19 @@ class WamBottlesEnv(EpisodicEnv):
             tracking[k] = np.max(np.linalg.norm(executed[k] - world[k], axis=1))
         return down, executed, tracking
 
-    def _simulate_one(self, key_times: np.ndarray, key_joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One physics rollout from the saved start state; returns (bottles down, executed tip xy)."""
+    def _simulate_one(
+        self,
+        key_times: np.ndarray,
+        key_joints: np.ndarray,
+        on_step: Callable[[int], None] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One physics rollout from the saved start state; returns (bottles down, executed tip xy).
+
+        ``on_step(i)`` is called after physics step ``i`` (motion and settling), e.g. to take a frame.
+        """
         sim, robot, scene = self._sim, self._robot, self._scene
         if sim is None or robot is None or scene is None:
-            raise RuntimeError("the PyBullet backend is closed")
+            raise ClosedEnvironmentError("the PyBullet backend is closed")
         sim.restore()
         h = sim.time_step
         n_motion = round(self.motion_time / h)
@@ -323,9 +340,89 @@ class WamBottlesEnv(EpisodicEnv):
             sim.step()
             if (i + 1) % record_every == 0:
                 tip.append(robot.tip_position()[:2])
+            if on_step is not None:
+                on_step(i)
         robot.command(targets[-1], np.zeros(7))
-        sim.step(round(self.settle_time / h))
+        n_settle = round(self.settle_time / h)
+        if on_step is None:
+            sim.step(n_settle)
+        for i in range(n_motion, n_motion + n_settle) if on_step is not None else ():
+            sim.step()
+            on_step(i)
         return scene.bottles_down(), np.asarray(tip)
+
+    # ------------------------------------------------------------------ motion replay
+    def render_trajectory(
+        self, theta: np.ndarray, n_frames: int = 40, width: int = 160, height: int = 120
+    ) -> list[np.ndarray]:
+        """``n_frames`` RGB frames ``(height, width, 3)`` of the motion of ``theta``, evenly spaced in time,
+        from a camera in front of the table (PyBullet TinyRenderer; works without ``render_mode``).
+
+        The start–goal line is drawn in dark grey and the commanded tool path in orange.
+        ``"pybullet"`` backend: the frames are the physics rollout itself (the one ``step`` runs: same
+        start snapshot, same result), so bottles fall as physics makes them. ``"kinematic"`` backend: the arm
+        follows the commanded path by IK with no dynamics, and a bottle turns red from the moment the
+        tool's disc touches it — exactly what that backend counts as down. (A kinematic-backend env opens
+        its own PyBullet client for this, once; ``close`` frees it.)
+        """
+        self.ensure_open("render_trajectory")
+        n_frames = checks.integer("n_frames", n_frames, 2, 1000)
+        width = checks.integer("width", width, 16, 2048)
+        height = checks.integer("height", height, 16, 2048)
+        thetas = self.check_actions(theta)
+        if len(thetas) != 1:
+            raise ValueError(f"theta must be one parameter vector, got {len(thetas)}")
+        paths_uv = self.paths(np.clip(thetas, self.action_space.low, self.action_space.high))
+        key_times, key_joints = self._key_joints(paths_uv)
+        world_path = self.to_world(paths_uv[0])
+        if self._sim is None:
+            self._build_simulation()
+        frames: list[np.ndarray] = []
+
+        def take(_: int = 0) -> None:
+            frames.append(self._motion_frame(world_path, width, height))
+
+        if self.backend == "pybullet":
+            n_steps = round((self.motion_time + self.settle_time) / self.physics_time_step)
+            wanted = set(np.linspace(0, n_steps - 1, n_frames).round().astype(int).tolist())
+            self._simulate_one(key_times, key_joints[0], on_step=lambda i: take() if i in wanted else None)
+        else:
+            self._kinematic_motion(paths_uv[0], key_times, key_joints[0], n_frames, take)
+        return frames
+
+    def _kinematic_motion(
+        self,
+        path_uv: np.ndarray,
+        key_times: np.ndarray,
+        key_joints: np.ndarray,
+        n_frames: int,
+        take: Callable[[], None],
+    ) -> None:
+        """Pose the arm along the path by IK (no physics); a bottle turns red once the tool's disc hits it."""
+        assert self._sim is not None and self._robot is not None and self._scene is not None
+        self._sim.restore()
+        distances = np.stack([np.linalg.norm(path_uv - c, axis=1) for c in self.bottles_uv], axis=1)
+        hit_index = np.where(distances < self.hit_radius, np.arange(len(path_uv))[:, None], len(path_uv))
+        first_hit = hit_index.min(axis=0)
+        for t in np.linspace(0.0, self.motion_time, n_frames):
+            self._robot.reset_joints(np.array([np.interp(t, key_times, key_joints[:, j]) for j in range(7)]))
+            sample = round(t / self.dmp.dt)
+            for body, hit in zip(self._scene.bottles, first_hit, strict=True):
+                colour = DOWN_RGBA if sample >= hit else BOTTLE_RGBA
+                self._sim.client.changeVisualShape(body, -1, rgbaColor=colour)
+            take()
+        for body in self._scene.bottles:
+            self._sim.client.changeVisualShape(body, -1, rgbaColor=BOTTLE_RGBA)
+
+    def _motion_frame(self, world_path: np.ndarray, width: int, height: int) -> np.ndarray:
+        """One frame from the front-side camera with the start–goal line and the commanded path drawn on."""
+        assert self._sim is not None
+        target = np.array([*self.layout.table_center, 0.1])
+        image, to_ndc = self._sim.render_perspective(target + CAMERA_OFFSET, target, width, height)
+        line = self.to_world(np.array([self.start_uv, self.goal_uv]))
+        _draw_polyline(image, to_ndc, line, self.layout.tool_height, (40, 40, 40), radius=0)
+        _draw_polyline(image, to_ndc, world_path, self.layout.tool_height, (230, 120, 20), radius=0)
+        return image
 
     # ------------------------------------------------------------------ rendering and clean-up
     def render(self) -> np.ndarray | None:

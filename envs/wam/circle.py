@@ -22,6 +22,7 @@ import numpy as np
 from gymnasium import spaces
 from scipy.optimize import least_squares
 
+from envs import checks
 from envs.dmp import DMP
 from envs.episodic import BatchInfo, EpisodicEnv
 from envs.wam.model import (
@@ -59,6 +60,10 @@ DEMO_POSTURE = np.array([0.0, 0.6, 0.0, 1.9, 0.0, -0.6, 0.0])
 #: singular value 6 % of the largest) and still replay the demonstration to a few millimetres.
 DMP_ALPHA_Z = 50.0
 DMP_OVERLAP = 0.5
+#: Largest accepted ``wrist_scale`` (m) and ``joint_scale`` (rad) per unit θ: beyond them a unit of θ
+#: already moves the wrist by more than the arm's length or a joint by more than its range.
+MAX_WRIST_SCALE = 1.0
+MAX_JOINT_SCALE = 2.0 * np.pi
 #: Default weight of the acceleration penalty, metres of tracking error per (rad/s²)² of mean squared
 #: joint acceleration. A slow 20 s loop needs little acceleration: at θ = 0 the penalty is 4 % of the cost
 #: and N(0, I) doubles it, so it discourages jerky corrections without competing with the tracking.
@@ -337,19 +342,12 @@ class WamCircleEnv(EpisodicEnv):
         info_paths: bool = False,
     ) -> None:
         super().__init__(render_mode)
-        if not (isinstance(demo_seed, (int, np.integer)) and demo_seed >= 0):
-            raise ValueError(f"demo_seed must be a non-negative integer, got {demo_seed!r}")
-        for name, value in (("wrist_scale", wrist_scale), ("joint_scale", joint_scale)):
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be positive, got {value!r}")
-        if not (np.isfinite(acceleration_weight) and acceleration_weight >= 0):
-            raise ValueError(f"acceleration_weight must be non-negative, got {acceleration_weight!r}")
-        if not (np.isfinite(action_bound) and action_bound > 0):
-            raise ValueError(f"action_bound must be positive, got {action_bound!r}")
-        self.demo_seed = int(demo_seed)
-        self.wrist_scale, self.joint_scale = float(wrist_scale), float(joint_scale)
-        self.acceleration_weight = float(acceleration_weight)
-        self.info_paths = bool(info_paths)
+        self.demo_seed = checks.integer("demo_seed", demo_seed, 0)
+        self.wrist_scale = checks.real("wrist_scale", wrist_scale, 0.0, MAX_WRIST_SCALE, strict_low=True)
+        self.joint_scale = checks.real("joint_scale", joint_scale, 0.0, MAX_JOINT_SCALE, strict_low=True)
+        self.acceleration_weight = checks.real("acceleration_weight", acceleration_weight, 0.0, 1e6)
+        action_bound = checks.real("action_bound", action_bound, 0.0, 1e3, strict_low=True)
+        self.info_paths = checks.flag("info_paths", info_paths)
         self.action_space = spaces.Box(
             -action_bound, action_bound, shape=(N_JOINTS * N_BASIS,), dtype=np.float32
         )
@@ -454,14 +452,38 @@ class WamCircleEnv(EpisodicEnv):
         self.ensure_open("render")
         if self.render_mode is None:
             return None
-        sim, robot = self._simulation()
         joints = self.demo_joints if self._last_joints is None else self._last_joints
-        robot.reset_joints(joints[-1])
-        width, height = 320, 240
+        return self._frame(joints[-1], self._last_path, 320, 240)
+
+    def render_trajectory(
+        self, theta: np.ndarray, n_frames: int = 40, width: int = 160, height: int = 120
+    ) -> list[np.ndarray]:
+        """``n_frames`` RGB frames ``(height, width, 3)`` of the 20 s motion of ``theta``, evenly spaced in
+        time: the arm posed at the (limit-clipped) joints of that instant, the fitted circle in green and
+        the wrist path so far in orange. Needs no ``render_mode``; does not change what ``render`` shows."""
+        self.ensure_open("render_trajectory")
+        n_frames = checks.integer("n_frames", n_frames, 2, 1000)
+        width = checks.integer("width", width, 16, 2048)
+        height = checks.integer("height", height, 16, 2048)
+        thetas = self.check_actions(theta)
+        if len(thetas) != 1:
+            raise ValueError(f"theta must be one parameter vector, got {len(thetas)}")
+        commanded, _ = self.joint_trajectories(np.clip(thetas, self.action_space.low, self.action_space.high))
+        joints = np.clip(commanded[0], JOINT_LOWER, JOINT_UPPER)
+        path = wrist_positions(joints)
+        samples = np.linspace(0, len(joints) - 1, n_frames).round().astype(int)
+        return [self._frame(joints[k], path[: k + 1], width, height) for k in samples]
+
+    def _frame(
+        self, joints: np.ndarray, wrist_path: np.ndarray | None, width: int, height: int
+    ) -> np.ndarray:
+        """The arm at ``joints`` from the side-front camera, the circle and (if any) a wrist path drawn on."""
+        sim, robot = self._simulation()
+        robot.reset_joints(joints)
         image, to_ndc = self._camera_image(sim, width, height)
         _draw_polyline_3d(image, to_ndc, self.circle.points(np.linspace(0, 2 * np.pi, 721)), (40, 170, 60))
-        if self._last_path is not None:
-            _draw_polyline_3d(image, to_ndc, self._last_path, (230, 120, 20))
+        if wrist_path is not None and len(wrist_path) > 1:
+            _draw_polyline_3d(image, to_ndc, wrist_path, (230, 120, 20))
         return image
 
     def _simulation(self) -> tuple[BulletSim, WamRobot]:

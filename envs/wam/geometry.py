@@ -14,6 +14,10 @@ import numpy as np
 from envs import checks
 from envs.wam.model import TOOL_RADIUS
 
+#: Bottle colours in PyBullet (RGBA): standing, and down (drawn by the kinematic backend's replay).
+BOTTLE_RGBA = (0.2, 0.45, 0.9, 1.0)
+DOWN_RGBA = (0.85, 0.15, 0.15, 1.0)
+
 
 @dataclass(frozen=True)
 class BottleLayout:

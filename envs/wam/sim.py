@@ -9,14 +9,41 @@ and motors, the scene knows the table and bottles, and the environment only wire
 from __future__ import annotations
 
 import contextlib
+import os
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pybullet as p
-from pybullet_utils import bullet_client
 
+from envs.wam.geometry import BOTTLE_RGBA
 from envs.wam.model import N_JOINTS
+
+
+@contextlib.contextmanager
+def _quiet_c_output() -> Iterator[None]:
+    """Silence what PyBullet's C code prints on import ("pybullet build time") and on connect
+    ("argv[0]="): both bypass Python's streams, so the process's stdout/stderr descriptors are muted."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(AttributeError, ValueError):
+            stream.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
+
+
+with _quiet_c_output():
+    import pybullet as p
+    from pybullet_utils import bullet_client
 
 if TYPE_CHECKING:
     from envs.wam.geometry import BottleLayout
@@ -31,7 +58,8 @@ class BulletSim:
     """Owns one PyBullet physics server (DIRECT) and the stepping / rendering around it."""
 
     def __init__(self, time_step: float = 1.0 / 240.0) -> None:
-        self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        with _quiet_c_output():
+            self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
         self.time_step = float(time_step)
         self.client.setPhysicsEngineParameter(fixedTimeStep=self.time_step, deterministicOverlappingPairs=1)
         self.client.setGravity(0.0, 0.0, -9.81)
@@ -161,7 +189,7 @@ class BottleScene:
         )
         self.bottles = [
             sim.create_cylinder(
-                layout.bottle_radius, layout.bottle_height, layout.bottle_mass, pos, (0.2, 0.45, 0.9, 1.0)
+                layout.bottle_radius, layout.bottle_height, layout.bottle_mass, pos, BOTTLE_RGBA
             )
             for pos in self.initial_positions
         ]

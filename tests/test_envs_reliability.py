@@ -1,0 +1,275 @@
+"""Issue 10 items 8–10 and the N-D eq. 12 family: bad constructor arguments, empty batches, use after
+close, K equal optima in D dimensions, motion frames, reward thresholds of the specs."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.error import ClosedEnvironmentError
+
+import dreps_gym  # noqa: F401  (registers the ids)
+from envs.episodic import EpisodicEnv
+from envs.multimodal import MultimodalEnv, default_optima, multimodal_reward
+from envs.wam.bottles import WamBottlesEnv
+from envs.wam.circle import WamCircleEnv
+from envs.wam.geometry import BottleLayout
+
+ENV_FACTORIES: dict[str, Callable[[], EpisodicEnv]] = {
+    "multimodal": MultimodalEnv,
+    "bottles-kinematic": lambda: WamBottlesEnv(backend="kinematic"),
+    "bottles-pybullet": lambda: WamBottlesEnv(backend="pybullet"),
+    "circle": WamCircleEnv,
+}
+
+
+# ---------------------------------------------------------------------------- item 8: arguments
+@pytest.mark.parametrize(
+    ("kwargs", "error", "name"),
+    [
+        ({"along_scale": np.inf}, ValueError, "along_scale"),
+        ({"lateral_scale": 1e308}, ValueError, "lateral_scale"),
+        ({"lateral_scale": -0.1}, ValueError, "lateral_scale"),
+        ({"along_scale": "a"}, TypeError, "along_scale"),
+        ({"action_bound": 0.0}, ValueError, "action_bound"),
+        ({"action_bound": None}, TypeError, "action_bound"),
+        ({"motion_time": 1.234}, ValueError, "motion_time"),
+        ({"motion_time": np.nan}, ValueError, "motion_time"),
+        ({"settle_time": -1.0}, ValueError, "settle_time"),
+        ({"physics_time_step": 0.003}, ValueError, "physics_time_step"),
+        ({"info_paths": "yes"}, TypeError, "info_paths"),
+        ({"reward": "paper15"}, ValueError, "reward"),
+        ({"backend": ["kinematic"]}, ValueError, "backend"),
+        ({"layout": 3}, TypeError, "layout"),
+        ({"layout": {"bottle_radius": -1}}, ValueError, "bottle_radius"),
+        ({"layout": {"reach": (0.8, 0.3)}}, ValueError, "reach"),
+        ({"layout": {"start": (0.5, 0.35)}}, ValueError, "start and goal"),
+        ({"layout": {"goal": (0.5, np.nan)}}, ValueError, "goal"),
+        ({"layout": {"goal": (2.0, 0.0)}}, ValueError, "reach"),
+        ({"layout": {"start": (-0.5, 0.1)}}, ValueError, "start"),
+        ({"layout": {"bottle_fractions": (0.5, 1.0)}}, ValueError, "bottle_fractions"),
+        ({"layout": {"bottle_fractions": (0.5, 0.5)}}, ValueError, "bottle_fractions"),
+        ({"layout": {"bottle_fractions": "ab"}}, TypeError, "bottle_fractions"),
+        ({"layout": {"tool_height": 0.3}}, ValueError, "tool_height"),
+        ({"layout": {"table_size": (1.0, 1.0)}}, ValueError, "table_size"),
+        ({"layout": {"colour": "red"}}, ValueError, "colour"),
+    ],
+)
+def test_bottles_refuses_bad_arguments(kwargs: dict, error: type, name: str) -> None:
+    with pytest.raises(error, match=name):
+        WamBottlesEnv(backend=kwargs.pop("backend", "kinematic"), **kwargs)
+
+
+def test_layout_is_checked_however_it_is_made() -> None:
+    with pytest.raises(ValueError, match="bottle_mass"):
+        BottleLayout(bottle_mass=0.0)
+    assert WamBottlesEnv(
+        backend="kinematic", layout={"bottle_fractions": [0.42, 0.58]}
+    ).layout.bottle_fractions == (
+        0.42,
+        0.58,
+    )
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "name"),
+    [
+        ({"wrist_scale": "a"}, TypeError, "wrist_scale"),
+        ({"wrist_scale": np.inf}, ValueError, "wrist_scale"),
+        ({"joint_scale": 1e308}, ValueError, "joint_scale"),
+        ({"acceleration_weight": -1.0}, ValueError, "acceleration_weight"),
+        ({"action_bound": np.nan}, ValueError, "action_bound"),
+        ({"demo_seed": 1.5}, TypeError, "demo_seed"),
+        ({"demo_seed": -1}, ValueError, "demo_seed"),
+        ({"info_paths": 1}, TypeError, "info_paths"),
+        ({"render_mode": "human"}, ValueError, "render_mode"),
+    ],
+)
+def test_circle_refuses_bad_arguments(kwargs: dict, error: type, name: str) -> None:
+    with pytest.raises(error, match=name):
+        WamCircleEnv(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "name"),
+    [
+        ({"dim": 0}, ValueError, "dim"),
+        ({"dim": 1}, ValueError, "dim"),
+        ({"dim": 2.7}, TypeError, "dim"),
+        ({"dim": "3"}, TypeError, "dim"),
+        ({"n_optima": 0}, ValueError, "n_optima"),
+        ({"n_optima": 3.0}, TypeError, "n_optima"),
+        ({"radius": -1.0}, ValueError, "radius"),
+        ({"radius": 50.0}, ValueError, "radius"),
+        ({"psi": [[1.0], [2.0]]}, ValueError, "psi"),
+        ({"psi": [["a", "b"]]}, TypeError, "psi"),
+        ({"psi": [[np.nan, 0.0]]}, ValueError, "psi"),
+    ],
+)
+def test_multimodal_refuses_bad_arguments(kwargs: dict, error: type, name: str) -> None:
+    with pytest.raises(error, match=name):
+        MultimodalEnv(**kwargs)
+
+
+def test_bad_action_types_name_the_action() -> None:
+    with pytest.raises(ValueError, match="action"):
+        MultimodalEnv().evaluate_batch([["a", "b"]])
+
+
+# ---------------------------------------------------------------------------- item 9: empty batches
+@pytest.mark.parametrize("kind", list(ENV_FACTORIES))
+def test_empty_batch_returns_empty_arrays_with_the_usual_keys(kind: str) -> None:
+    env = ENV_FACTORIES[kind]()
+    try:
+        rng = np.random.default_rng(0)
+        thetas = rng.normal(size=(2, env.param_dim))
+        empty_rewards, empty_info = env.evaluate_batch(np.zeros((0, env.param_dim)))
+        _, info = env.evaluate_batch(thetas)
+        assert empty_rewards.shape == (0,) and empty_rewards.dtype == np.float64
+        assert set(empty_info) == set(info)
+        for key, value in info.items():
+            value = np.asarray(value)
+            assert empty_info[key].shape == (0, *value.shape[1:]), key
+            assert empty_info[key].dtype == value.dtype, key
+        # the empty batch (and its probe) changed nothing the env reports afterwards
+        again, _ = env.evaluate_batch(np.zeros((0, env.param_dim)))
+        assert again.shape == (0,)
+        np.testing.assert_array_equal(
+            env._last_batch, np.clip(thetas, env.action_space.low, env.action_space.high)
+        )
+    finally:
+        env.close()
+
+
+def test_empty_batch_probe_does_not_change_the_rendered_path() -> None:
+    env = WamBottlesEnv(backend="kinematic", render_mode="rgb_array")
+    before = env.render()
+    env.evaluate_batch(np.zeros((0, 20)))
+    np.testing.assert_array_equal(env.render(), before)
+    assert env._last_paths is None
+
+
+# ---------------------------------------------------------------------------- item 10: after close
+@pytest.mark.parametrize("kind", list(ENV_FACTORIES))
+def test_use_after_close_raises_and_never_reopens(kind: str) -> None:
+    env = ENV_FACTORIES[kind]()
+    env.render_mode = "rgb_array"
+    env.reset(seed=0)
+    env.close()
+    env.close()  # twice is fine
+    assert env.closed
+    theta = np.zeros(env.param_dim)
+    calls = {
+        "step": lambda: env.step(theta),
+        "evaluate_batch": lambda: env.evaluate_batch(theta[None]),
+        "render": env.render,
+        "reset": env.reset,
+    }
+    if hasattr(env, "render_trajectory"):
+        calls["render_trajectory"] = lambda: env.render_trajectory(theta)
+    for name, call in calls.items():
+        with pytest.raises(ClosedEnvironmentError, match=name):
+            call()
+    assert getattr(env, "_sim", None) is None
+
+
+def test_gym_make_close_then_render_raises() -> None:
+    env = gym.make("dreps_gym/WamCircle-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.render()
+    env.close()
+    with pytest.raises(ClosedEnvironmentError):
+        env.unwrapped.render()
+    assert env.unwrapped._sim is None
+
+
+# ---------------------------------------------------------------------------- the N-D family
+def test_default_2d_triangle_is_unchanged() -> None:
+    angles = np.radians([90.0, 210.0, 330.0])
+    expected = 1.5 * np.column_stack([np.cos(angles), np.sin(angles)])
+    np.testing.assert_array_equal(default_optima(), expected)
+    assert MultimodalEnv().optimum_reward == pytest.approx(-10.980762113533158, abs=1e-12)
+
+
+@pytest.mark.parametrize("dim", [2, 5, 10, 20])
+@pytest.mark.parametrize("n_optima", [2, 3, 5])
+def test_every_optimum_has_the_same_reward_and_is_a_local_maximum(dim: int, n_optima: int) -> None:
+    env = MultimodalEnv(dim=dim, n_optima=n_optima)
+    psi = env.psi
+    assert psi.shape == (n_optima, dim)
+    np.testing.assert_allclose(np.linalg.norm(psi, axis=1), 1.5)
+    at_optima = multimodal_reward(psi, psi)
+    np.testing.assert_allclose(at_optima, env.optimum_reward, rtol=0, atol=1e-12)
+    rng = np.random.default_rng(dim * 10 + n_optima)
+    for optimum in psi:
+        directions = rng.normal(size=(500, dim))
+        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        for step in (1e-3, 0.1):
+            assert np.all(multimodal_reward(optimum + step * directions, psi) < env.optimum_reward)
+    # and nothing sampled around the optima beats them
+    around = rng.normal(scale=2.0, size=(5000, dim))
+    assert multimodal_reward(around, psi).max() < env.optimum_reward
+
+
+def test_simplex_optima_are_equidistant() -> None:
+    psi = default_optima(dim=5, n_optima=5)
+    gaps = np.linalg.norm(psi[:, None] - psi[None], axis=2)[np.triu_indices(5, 1)]
+    np.testing.assert_allclose(gaps, gaps[0])
+    np.testing.assert_allclose(psi.mean(axis=0), 0.0, atol=1e-15)
+    assert np.all(psi[:, 4:] == 0.0)
+
+
+def test_registered_env_takes_dim_and_n_optima() -> None:
+    env = gym.make("dreps_gym/Multimodal2D-v0", dim=10, n_optima=5)
+    assert env.action_space.shape == (10,)
+    assert env.unwrapped.optimum_reward == pytest.approx(
+        float(multimodal_reward(env.unwrapped.psi, env.unwrapped.psi)[0])
+    )
+
+
+def test_specs_carry_reward_thresholds() -> None:
+    assert gym.spec("dreps_gym/Multimodal2D-v0").reward_threshold == pytest.approx(
+        1.05 * -10.980762, abs=5e-3
+    )
+    assert gym.spec("dreps_gym/WamBottles-v0").reward_threshold == -1.0
+    assert gym.spec("dreps_gym/WamCircle-v0").reward_threshold is None
+
+
+# ---------------------------------------------------------------------------- rendering
+def test_render_draws_the_clusters_of_the_last_update() -> None:
+    env = MultimodalEnv(render_mode="rgb_array")
+    env.evaluate_batch(np.random.default_rng(0).normal(size=(20, 2)))
+    env.set_render_policy(np.zeros(2), np.eye(2), clusters_low=[(np.array([1.0, 1.0]), 0.1 * np.eye(2))])
+    frame = env.render()
+    assert (frame == [230, 40, 230]).all(axis=2).sum() > 20
+    low, high = env.render_clusters()
+    assert len(low) == 1 and high == []
+
+
+@pytest.mark.parametrize("kind", ["bottles-kinematic", "bottles-pybullet", "circle"])
+def test_render_trajectory_shows_motion(kind: str) -> None:
+    env = ENV_FACTORIES[kind]()
+    try:
+        theta = np.random.default_rng(3).normal(size=env.param_dim)
+        frames = env.render_trajectory(theta, n_frames=4, width=48, height=32)
+        assert len(frames) == 4 and all(f.shape == (32, 48, 3) and f.dtype == np.uint8 for f in frames)
+        assert len({f.tobytes() for f in frames}) == 4
+        with pytest.raises(ValueError, match="n_frames"):
+            env.render_trajectory(theta, n_frames=1)
+        with pytest.raises(ValueError, match="one parameter vector"):
+            env.render_trajectory(np.zeros((2, env.param_dim)))
+    finally:
+        env.close()
+
+
+def test_pybullet_frames_come_from_the_same_rollout_as_step() -> None:
+    env = WamBottlesEnv(backend="pybullet")
+    try:
+        theta = np.zeros(20)
+        reward_before = env.step(theta)[1]
+        env.render_trajectory(theta, n_frames=2, width=32, height=24)
+        assert env.step(theta)[1] == reward_before
+    finally:
+        env.close()
