@@ -20,6 +20,7 @@ Commands:
   compare CONFIG   every strategy of a config x seeds in parallel: TensorBoard logs, curves.csv,
                    curves.png (mean +- 2 std) and summary.md (successes, final rewards, wall time)
   validate CONFIG  check a config and print what it would run
+  replay MODEL     run a saved policy: print reward and info, write a GIF of the motion (PNG in 2-D)
 
 A run writes OUT/<config name>/<strategy>_seed<N>_<k>/ holding the TensorBoard event file and
 model.zip (k counts repeated runs). Watch them with:  tensorboard --logdir OUT
@@ -109,6 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     validate.add_argument("config", type=Path, help="YAML config file")
     validate.set_defaults(func=cmd_validate)
+    from trainers import replay  # imports only the standard library and numpy at module level
+
+    replay_parser = sub.add_parser("replay", help="run a saved model, print its result, write a GIF/PNG")
+    replay.add_arguments(replay_parser)
+    replay_parser.set_defaults(func=replay.run)
     return parser
 
 
