@@ -273,3 +273,20 @@ def test_pybullet_frames_come_from_the_same_rollout_as_step() -> None:
         assert env.step(theta)[1] == reward_before
     finally:
         env.close()
+
+
+def test_bottle_modules_import_one_way() -> None:
+    """sim and geometry never import the env module (issue 13 item 10): the arrows run bottles → sim → geometry."""
+    import ast
+    from pathlib import Path
+
+    import envs.wam
+
+    folder = Path(envs.wam.__file__).parent
+    for name in ("sim.py", "geometry.py"):
+        tree = ast.parse((folder / name).read_text())
+        imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+        imported |= {
+            alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names
+        }
+        assert "envs.wam.bottles" not in imported, name

@@ -42,7 +42,7 @@ MAX_SCALE = 1.0
 MAX_ACTION_BOUND = 1e3
 MAX_MOTION_TIME = 60.0
 #: Camera of :meth:`WamBottlesEnv.render_trajectory`: offset of the eye from the table centre (m).
-CAMERA_OFFSET = np.array([1.1, -0.75, 0.75])
+CAMERA_OFFSET = np.array([0.7, -0.35, 0.9])
 #: A joint configuration with the tool pointing down in front of the robot: the IK seed and rest posture.
 REST_JOINTS = np.array([0.0, 0.98, 0.0, 2.25, 0.0, -0.09, 0.0])
 
