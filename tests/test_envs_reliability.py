@@ -276,7 +276,7 @@ def test_pybullet_frames_come_from_the_same_rollout_as_step() -> None:
 
 
 def test_bottle_modules_import_one_way() -> None:
-    """sim and geometry never import the env module (issue 13 item 10): the arrows run bottles → sim → geometry."""
+    """sim and geometry never import the env module (issue 13 item 10): bottles → sim → geometry."""
     import ast
     from pathlib import Path
 
