@@ -16,6 +16,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ClosedEnvironmentError
 
+from envs import checks
+
 BatchInfo = dict[str, np.ndarray]
 
 
@@ -151,6 +153,27 @@ class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
         super().close()
 
     # ------------------------------------------------------------------ rendering support
+    def render_trajectory(
+        self, theta: np.ndarray, n_frames: int = 40, width: int = 160, height: int = 120
+    ) -> list[np.ndarray]:
+        """``n_frames`` RGB frames ``(height, width, 3)`` uint8 along the motion of one parameter vector
+        ``theta`` (checked and clipped like an action), evenly spaced in time — for tasks with a motion to
+        watch (the WAM tasks); ``render()`` shows only the end of a rollout. Needs no ``render_mode``."""
+        self.ensure_open("render_trajectory")
+        n_frames = checks.integer("n_frames", n_frames, 2, 1000)
+        width = checks.integer("width", width, 16, 2048)
+        height = checks.integer("height", height, 16, 2048)
+        thetas = self.check_actions(theta)
+        if len(thetas) != 1:
+            raise ValueError(f"theta must be one parameter vector, got {len(thetas)}")
+        clipped = np.clip(thetas, self.action_space.low, self.action_space.high)
+        return self._render_trajectory(clipped, n_frames, width, height)
+
+    def _render_trajectory(
+        self, theta: np.ndarray, n_frames: int, width: int, height: int
+    ) -> list[np.ndarray]:
+        raise NotImplementedError(f"{type(self).__name__} has no motion to render")
+
     def set_render_policy(
         self,
         mean: np.ndarray,

@@ -290,3 +290,8 @@ def test_bottle_modules_import_one_way() -> None:
             alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names
         }
         assert "envs.wam.bottles" not in imported, name
+
+
+def test_a_task_without_motion_says_so() -> None:
+    with pytest.raises(NotImplementedError, match="MultimodalEnv"):
+        MultimodalEnv().render_trajectory(np.zeros(2))

@@ -292,5 +292,5 @@ def test_out_of_range_actions_are_clipped_and_flagged(env: WamCircleEnv) -> None
     ],
 )
 def test_bad_options_are_refused(kwargs: dict, message: str) -> None:
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises((ValueError, TypeError), match=message):  # TypeError for a non-integer seed
         WamCircleEnv(**kwargs)

@@ -352,8 +352,8 @@ class WamBottlesEnv(EpisodicEnv):
         return scene.bottles_down(), np.asarray(tip)
 
     # ------------------------------------------------------------------ motion replay
-    def render_trajectory(
-        self, theta: np.ndarray, n_frames: int = 40, width: int = 160, height: int = 120
+    def _render_trajectory(
+        self, thetas: np.ndarray, n_frames: int, width: int, height: int
     ) -> list[np.ndarray]:
         """``n_frames`` RGB frames ``(height, width, 3)`` of the motion of ``theta``, evenly spaced in time,
         from a camera in front of the table (PyBullet TinyRenderer; works without ``render_mode``).
@@ -365,14 +365,7 @@ class WamBottlesEnv(EpisodicEnv):
         tool's disc touches it — exactly what that backend counts as down. (A kinematic-backend env opens
         its own PyBullet client for this, once; ``close`` frees it.)
         """
-        self.ensure_open("render_trajectory")
-        n_frames = checks.integer("n_frames", n_frames, 2, 1000)
-        width = checks.integer("width", width, 16, 2048)
-        height = checks.integer("height", height, 16, 2048)
-        thetas = self.check_actions(theta)
-        if len(thetas) != 1:
-            raise ValueError(f"theta must be one parameter vector, got {len(thetas)}")
-        paths_uv = self.paths(np.clip(thetas, self.action_space.low, self.action_space.high))
+        paths_uv = self.paths(thetas)
         key_times, key_joints = self._key_joints(paths_uv)
         world_path = self.to_world(paths_uv[0])
         if self._sim is None:

@@ -455,20 +455,13 @@ class WamCircleEnv(EpisodicEnv):
         joints = self.demo_joints if self._last_joints is None else self._last_joints
         return self._frame(joints[-1], self._last_path, 320, 240)
 
-    def render_trajectory(
-        self, theta: np.ndarray, n_frames: int = 40, width: int = 160, height: int = 120
+    def _render_trajectory(
+        self, thetas: np.ndarray, n_frames: int, width: int, height: int
     ) -> list[np.ndarray]:
         """``n_frames`` RGB frames ``(height, width, 3)`` of the 20 s motion of ``theta``, evenly spaced in
         time: the arm posed at the (limit-clipped) joints of that instant, the fitted circle in green and
         the wrist path so far in orange. Needs no ``render_mode``; does not change what ``render`` shows."""
-        self.ensure_open("render_trajectory")
-        n_frames = checks.integer("n_frames", n_frames, 2, 1000)
-        width = checks.integer("width", width, 16, 2048)
-        height = checks.integer("height", height, 16, 2048)
-        thetas = self.check_actions(theta)
-        if len(thetas) != 1:
-            raise ValueError(f"theta must be one parameter vector, got {len(thetas)}")
-        commanded, _ = self.joint_trajectories(np.clip(thetas, self.action_space.low, self.action_space.high))
+        commanded, _ = self.joint_trajectories(thetas)
         joints = np.clip(commanded[0], JOINT_LOWER, JOINT_UPPER)
         path = wrist_positions(joints)
         samples = np.linspace(0, len(joints) - 1, n_frames).round().astype(int)
