@@ -107,7 +107,7 @@ class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
         Its layout comes from one probe rollout of the action box's centre; the attributes that rollout
         changed (what ``render`` shows) are put back, so the probe is invisible.
         """
-        if self._empty_info is None:
+        if getattr(self, "_empty_info", None) is None:
             saved = dict(vars(self))
             centre = 0.5 * (self.action_space.low + self.action_space.high).astype(np.float64)
             try:
@@ -139,13 +139,13 @@ class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
     # ------------------------------------------------------------------ life cycle
     def ensure_open(self, action: str) -> None:
         """Raise ``ClosedEnvironmentError`` if the env was closed (``action`` names what was tried)."""
-        if self._closed:
+        if getattr(self, "_closed", False):
             raise ClosedEnvironmentError(f"{type(self).__name__}.{action}() called after close()")
 
     @property
     def closed(self) -> bool:
         """True once :meth:`close` has been called."""
-        return self._closed
+        return getattr(self, "_closed", False)
 
     def close(self) -> None:
         """Free what the env holds; afterwards every use raises (see the class docstring)."""
