@@ -9,17 +9,19 @@ knock bottles, paths around both bottles on one side, and the wanted S paths bet
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ClosedEnvironmentError
 
+from envs import checks
 from envs.dmp import DMP
 from envs.episodic import BatchInfo, EpisodicEnv
-from envs.wam.model import TOOL_LENGTH, TOOL_RADIUS, WamKinematics
+from envs.wam.geometry import BOTTLE_RGBA, DOWN_RGBA, BottleLayout, make_layout
+from envs.wam.model import TOOL_LENGTH, WamKinematics
 
 if TYPE_CHECKING:  # PyBullet is imported only when the pybullet backend is built
     from envs.wam.sim import BottleScene, BulletSim, WamRobot
@@ -33,42 +35,16 @@ BACKENDS = ("pybullet", "kinematic")
 N_BASIS = 10
 #: Sampling interval of the DMP path (s); the physics step must divide it.
 PATH_DT = 0.01
+#: Largest accepted ``along_scale``/``lateral_scale`` (m per unit θ): 1 m already exceeds the arm's reach.
+MAX_SCALE = 1.0
+#: Largest accepted ``action_bound`` and ``motion_time`` / ``settle_time`` (s): sanity limits that keep
+#: ``scale · bound`` and the number of physics steps finite and small.
+MAX_ACTION_BOUND = 1e3
+MAX_MOTION_TIME = 60.0
+#: Camera of :meth:`WamBottlesEnv.render_trajectory`: offset of the eye from the table centre (m).
+CAMERA_OFFSET = np.array([0.7, -0.35, 0.9])
 #: A joint configuration with the tool pointing down in front of the robot: the IK seed and rest posture.
 REST_JOINTS = np.array([0.0, 0.98, 0.0, 2.25, 0.0, -0.09, 0.0])
-
-
-@dataclass(frozen=True)
-class BottleLayout:
-    """Geometry of the bottle task in world coordinates (metres, kilograms).
-
-    The table top is the plane z = 0 and the robot stands on it at the origin. Defaults: two 0.5 l
-    water bottles on the line from ``start`` to ``goal``; the tool tip moves at ``tool_height``, below
-    the bottles' tops and above their centres of mass, so touching one pushes it over.
-    """
-
-    start: tuple[float, float] = (0.5, -0.35)
-    goal: tuple[float, float] = (0.5, 0.35)
-    #: Where the bottles stand, as fractions of the way from start to goal.
-    bottle_fractions: tuple[float, ...] = (0.3, 0.7)
-    bottle_radius: float = 0.0325
-    bottle_height: float = 0.2
-    bottle_mass: float = 0.5
-    tool_radius: float = TOOL_RADIUS
-    tool_height: float = 0.10
-    table_size: tuple[float, float, float] = (1.0, 1.4, 0.05)
-    table_center: tuple[float, float] = (0.45, 0.0)
-    #: Radial range (around the robot's base axis) in which the tool tip can be placed, tool down, at
-    #: ``tool_height``; commanded paths are clipped into it (the arm is 0.85 m long at full stretch).
-    reach: tuple[float, float] = (0.3, 0.8)
-    #: The tool stays in front of the robot (world x at least this, before the radial clip), so a wild
-    #: path never wraps around the base, whose joint cannot follow it (±2.6 rad).
-    front: float = 0.2
-
-    @property
-    def bottle_positions(self) -> np.ndarray:
-        """``(n_bottles, 2)`` world xy of the bottle centres."""
-        start, goal = np.asarray(self.start), np.asarray(self.goal)
-        return np.array([start + f * (goal - start) for f in self.bottle_fractions])
 
 
 @dataclass(frozen=True)
@@ -163,22 +139,27 @@ class WamBottlesEnv(EpisodicEnv):
         layout: BottleLayout | Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(render_mode)
-        if reward not in REWARDS:
-            raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if not (action_bound > 0 and along_scale >= 0 and lateral_scale >= 0 and settle_time >= 0):
-            raise ValueError("action_bound must be positive and the scales and settle_time non-negative")
-        steps_per_sample = PATH_DT / physics_time_step if physics_time_step > 0 else 0.0
-        if steps_per_sample < 1 or abs(steps_per_sample - round(steps_per_sample)) > 1e-9:
+        self.reward_kind = checks.choice("reward", reward, REWARDS)
+        self.backend = checks.choice("backend", backend, BACKENDS)
+        along_scale = checks.real("along_scale", along_scale, 0.0, MAX_SCALE)
+        lateral_scale = checks.real("lateral_scale", lateral_scale, 0.0, MAX_SCALE)
+        action_bound = checks.real("action_bound", action_bound, 0.0, MAX_ACTION_BOUND, strict_low=True)
+        self.motion_time = checks.real("motion_time", motion_time, 0.0, MAX_MOTION_TIME, strict_low=True)
+        if abs(self.motion_time / PATH_DT - round(self.motion_time / PATH_DT)) > 1e-6:
+            raise ValueError(
+                f"motion_time must be a multiple of the path's {PATH_DT} s sampling, got {motion_time}"
+            )
+        self.settle_time = checks.real("settle_time", settle_time, 0.0, MAX_MOTION_TIME)
+        self.physics_time_step = checks.real(
+            "physics_time_step", physics_time_step, 0.0, PATH_DT, strict_low=True
+        )
+        steps_per_sample = PATH_DT / self.physics_time_step
+        if abs(steps_per_sample - round(steps_per_sample)) > 1e-9:
             raise ValueError(
                 f"physics_time_step must divide the path's {PATH_DT} s sampling, got {physics_time_step}"
             )
-        self.layout = _make_layout(layout)
-        self.reward_kind, self.backend = reward, backend
-        self.info_paths = bool(info_paths)
-        self.motion_time, self.settle_time = float(motion_time), float(settle_time)
-        self.physics_time_step = float(physics_time_step)
+        self.info_paths = checks.flag("info_paths", info_paths)
+        self.layout = make_layout(layout)
         self.action_space = spaces.Box(-action_bound, action_bound, shape=(2 * N_BASIS,), dtype=np.float32)
         self._setup_task_frame()
         self._setup_dmp(along_scale, lateral_scale)
@@ -308,15 +289,21 @@ class WamBottlesEnv(EpisodicEnv):
         seeds[:, 0] = np.arctan2(targets[:, 1], targets[:, 0])
         return self.kinematics.inverse(targets, seeds, rest_joints=seeds, iterations=12).joints
 
-    def _simulate_batch(self, paths_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Run every path in PyBullet; IK for the whole batch is solved at once on every 2nd point."""
+    def _key_joints(self, paths_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Times ``(K,)`` and joints ``(n, K, 7)`` of every 2nd path point (IK for the batch at once)."""
         n, T, _ = paths_uv.shape
         keyframes = np.arange(0, T, 2)
         if keyframes[-1] != T - 1:
             keyframes = np.append(keyframes, T - 1)
         world = self.to_world(paths_uv)
         joints = self._solve_ik(world[:, keyframes].reshape(-1, 2)).reshape(n, len(keyframes), 7)
-        key_times = self.dmp.times[keyframes]
+        return self.dmp.times[keyframes], joints
+
+    def _simulate_batch(self, paths_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Run every path in PyBullet, one after the other from the same saved start state."""
+        n = len(paths_uv)
+        world = self.to_world(paths_uv)
+        key_times, joints = self._key_joints(paths_uv)
         down = np.zeros((n, len(self.bottles_uv)), dtype=bool)
         executed = np.empty_like(world)
         tracking = np.empty(n)
@@ -325,11 +312,19 @@ class WamBottlesEnv(EpisodicEnv):
             tracking[k] = np.max(np.linalg.norm(executed[k] - world[k], axis=1))
         return down, executed, tracking
 
-    def _simulate_one(self, key_times: np.ndarray, key_joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One physics rollout from the saved start state; returns (bottles down, executed tip xy)."""
+    def _simulate_one(
+        self,
+        key_times: np.ndarray,
+        key_joints: np.ndarray,
+        on_step: Callable[[int], None] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One physics rollout from the saved start state; returns (bottles down, executed tip xy).
+
+        ``on_step(i)`` is called after physics step ``i`` (motion and settling), e.g. to take a frame.
+        """
         sim, robot, scene = self._sim, self._robot, self._scene
         if sim is None or robot is None or scene is None:
-            raise RuntimeError("the PyBullet backend is closed")
+            raise ClosedEnvironmentError("the PyBullet backend is closed")
         sim.restore()
         h = sim.time_step
         n_motion = round(self.motion_time / h)
@@ -345,13 +340,87 @@ class WamBottlesEnv(EpisodicEnv):
             sim.step()
             if (i + 1) % record_every == 0:
                 tip.append(robot.tip_position()[:2])
+            if on_step is not None:
+                on_step(i)
         robot.command(targets[-1], np.zeros(7))
-        sim.step(round(self.settle_time / h))
+        n_settle = round(self.settle_time / h)
+        if on_step is None:
+            sim.step(n_settle)
+        for i in range(n_motion, n_motion + n_settle) if on_step is not None else ():
+            sim.step()
+            on_step(i)
         return scene.bottles_down(), np.asarray(tip)
+
+    # ------------------------------------------------------------------ motion replay
+    def _render_trajectory(
+        self, thetas: np.ndarray, n_frames: int, width: int, height: int
+    ) -> list[np.ndarray]:
+        """``n_frames`` RGB frames ``(height, width, 3)`` of the motion of ``theta``, evenly spaced in time,
+        from a camera in front of the table (PyBullet TinyRenderer; works without ``render_mode``).
+
+        The start–goal line is drawn in dark grey and the commanded tool path in orange.
+        ``"pybullet"`` backend: the frames are the physics rollout itself (the one ``step`` runs: same
+        start snapshot, same result), so bottles fall as physics makes them. ``"kinematic"`` backend: the arm
+        follows the commanded path by IK with no dynamics, and a bottle turns red from the moment the
+        tool's disc touches it — exactly what that backend counts as down. (A kinematic-backend env opens
+        its own PyBullet client for this, once; ``close`` frees it.)
+        """
+        paths_uv = self.paths(thetas)
+        key_times, key_joints = self._key_joints(paths_uv)
+        world_path = self.to_world(paths_uv[0])
+        if self._sim is None:
+            self._build_simulation()
+        frames: list[np.ndarray] = []
+
+        def take(_: int = 0) -> None:
+            frames.append(self._motion_frame(world_path, width, height))
+
+        if self.backend == "pybullet":
+            n_steps = round((self.motion_time + self.settle_time) / self.physics_time_step)
+            wanted = set(np.linspace(0, n_steps - 1, n_frames).round().astype(int).tolist())
+            self._simulate_one(key_times, key_joints[0], on_step=lambda i: take() if i in wanted else None)
+        else:
+            self._kinematic_motion(paths_uv[0], key_times, key_joints[0], n_frames, take)
+        return frames
+
+    def _kinematic_motion(
+        self,
+        path_uv: np.ndarray,
+        key_times: np.ndarray,
+        key_joints: np.ndarray,
+        n_frames: int,
+        take: Callable[[], None],
+    ) -> None:
+        """Pose the arm along the path by IK (no physics); a bottle turns red once the tool's disc hits it."""
+        assert self._sim is not None and self._robot is not None and self._scene is not None
+        self._sim.restore()
+        distances = np.stack([np.linalg.norm(path_uv - c, axis=1) for c in self.bottles_uv], axis=1)
+        hit_index = np.where(distances < self.hit_radius, np.arange(len(path_uv))[:, None], len(path_uv))
+        first_hit = hit_index.min(axis=0)
+        for t in np.linspace(0.0, self.motion_time, n_frames):
+            self._robot.reset_joints(np.array([np.interp(t, key_times, key_joints[:, j]) for j in range(7)]))
+            sample = round(t / self.dmp.dt)
+            for body, hit in zip(self._scene.bottles, first_hit, strict=True):
+                colour = DOWN_RGBA if sample >= hit else BOTTLE_RGBA
+                self._sim.client.changeVisualShape(body, -1, rgbaColor=colour)
+            take()
+        for body in self._scene.bottles:
+            self._sim.client.changeVisualShape(body, -1, rgbaColor=BOTTLE_RGBA)
+
+    def _motion_frame(self, world_path: np.ndarray, width: int, height: int) -> np.ndarray:
+        """One frame from the front-side camera with the start–goal line and the commanded path drawn on."""
+        assert self._sim is not None
+        target = np.array([*self.layout.table_center, 0.1])
+        image, to_ndc = self._sim.render_perspective(target + CAMERA_OFFSET, target, width, height)
+        line = self.to_world(np.array([self.start_uv, self.goal_uv]))
+        _draw_polyline(image, to_ndc, line, self.layout.tool_height, (40, 40, 40), radius=0)
+        _draw_polyline(image, to_ndc, world_path, self.layout.tool_height, (230, 120, 20), radius=0)
+        return image
 
     # ------------------------------------------------------------------ rendering and clean-up
     def render(self) -> np.ndarray | None:
         """Top view: table, bottles (red when down), the start–goal line and the last executed path."""
+        self.ensure_open("render")
         if self.render_mode is None:
             return None
         width, height, view_width = 320, 400, 1.0
@@ -448,18 +517,3 @@ def _segment_distance(paths: np.ndarray, point: np.ndarray) -> np.ndarray:
     t = np.clip(np.einsum("ntk,ntk->nt", point - a, ab) / denom, 0.0, 1.0)
     offset = a + t[..., None] * ab - point
     return np.sqrt(np.min(np.einsum("ntk,ntk->nt", offset, offset), axis=1))
-
-
-def _make_layout(layout: BottleLayout | Mapping[str, Any] | None) -> BottleLayout:
-    """A :class:`BottleLayout` from None (the defaults), itself, or a mapping of its fields."""
-    if layout is None or isinstance(layout, BottleLayout):
-        return layout or BottleLayout()
-    if not isinstance(layout, Mapping):
-        raise ValueError(f"layout must be a BottleLayout or a mapping of its fields, got {layout!r}")
-    names = {f.name for f in dataclasses.fields(BottleLayout)}
-    unknown = sorted(set(layout) - names)
-    if unknown:
-        raise ValueError(f"unknown layout field(s): {', '.join(unknown)} (known: {', '.join(sorted(names))})")
-    return BottleLayout(
-        **{key: tuple(value) if isinstance(value, list) else value for key, value in layout.items()}
-    )
