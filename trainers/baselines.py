@@ -11,7 +11,6 @@ when an agent is built or given parameters to check, so validating a config stay
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 import dreps_gym  # noqa: F401  (registers the env ids, also in fresh worker processes)
-from trainers.config import EXTRA_STRATEGIES
+from trainers.config import EXTRA_STRATEGIES, ConfigError, check_signature
 
 #: Agent name -> class name in ``stable_baselines3``.
 SB3_AGENTS: dict[str, str] = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "a2c": "A2C"}
@@ -47,13 +46,12 @@ def agent_defaults(name: str, n_rollouts: int) -> dict[str, Any]:
 
 
 def check_agent_params(name: str, params: Mapping[str, Any]) -> None:
-    """Raise ``ValueError`` naming any key the SB3 class does not accept."""
-    if not params:
-        return
-    accepted = set(inspect.signature(agent_class(name)).parameters) - {"policy", "env"}
-    unknown = sorted(set(params) - accepted)
-    if unknown:
-        raise ValueError(f"unknown parameter(s) for SB3 agent {name!r}: {', '.join(unknown)}")
+    """Raise ``ConfigError`` naming a key the SB3 class does not take or whose type differs from its
+    default (``n_steps: abc``)."""
+    for fixed in sorted({"policy", "env"} & set(params)):
+        raise ConfigError(f"{fixed}: set by the runner, not by the config")
+    if params:
+        check_signature(agent_class(name), params, "")
 
 
 def policy_mean_curve(eval_env: gym.Env, every: int) -> Any:
@@ -95,10 +93,12 @@ def train_agent(
     tensorboard_log: str | None,
     params: Mapping[str, Any],
     save_path: str | Path | None = None,
+    callback: Any = None,
 ) -> list[tuple[int, float]]:
     """Train one SB3 agent for ``n_rollouts × updates`` rollouts; return ``[(rollouts, reward of mean)]``.
 
     With ``save_path`` the trained agent is also saved there (SB3's own zip; reload with ``PPO.load``).
+    ``callback`` (an SB3 callback or a list of them) runs beside the curve recorder.
     """
     check_agent_params(name, params)
     env = gym.make(env_id, **env_kwargs)
@@ -114,7 +114,8 @@ def train_agent(
             **{**agent_defaults(name, n_rollouts), **params},
         )
         recorder = policy_mean_curve(eval_env, n_rollouts)
-        model.learn(n_rollouts * updates, callback=recorder, tb_log_name=f"{name}_seed{seed}")
+        extra = callback if isinstance(callback, list) else [] if callback is None else [callback]
+        model.learn(n_rollouts * updates, callback=[recorder, *extra], tb_log_name=f"{name}_seed{seed}")
         if save_path is not None:
             model.save(save_path)
         return recorder.curve

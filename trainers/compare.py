@@ -1,38 +1,60 @@
-"""The comparison runner: every strategy of a config × seeds, in parallel, to four files.
+"""The comparison runner: every strategy of a config × seeds, in parallel, without losing a finished run.
 
 Outputs in ``out`` (DESIGN §8):
 
-- ``tb/``: one TensorBoard run per (strategy, seed), ours and SB3's side by side;
-- ``curves.csv``: ``strategy, seed, update, rollouts, reward`` — the reward of the policy mean after each
-  update, update 0 being the initial policy (for SB3 agents: of the deterministic action after each block
-  of ``n_rollouts`` rollouts);
-- ``curves.png``: mean ± 2 std per strategy against rollouts, like the paper's Fig. 5, 7, 9, 11, 12;
-- ``summary.md``: per strategy, success count (final reward ≥ the config's threshold), final reward
-  mean ± std, median rollouts to the threshold, wall time.
+- ``tb/``: one TensorBoard run per (strategy, seed), ``<strategy>_seed<N>_1``, ours and SB3's side by side;
+- ``curves.csv``: ``strategy, seed, update, rollouts, reward, env_steps, wall_time`` — the reward of the
+  policy mean after each update, update 0 being the initial policy mean (for every strategy, SB3 agents
+  included); ``env_steps`` counts underlying environment steps (= rollouts on one-step envs) and
+  ``wall_time`` the seconds since the run started, worker start-up excluded. Each run's rows are appended
+  in one locked write as soon as it finishes;
+- ``failures.csv``: ``strategy, seed, kind, error`` of every job that raised, died or timed out;
+- ``curves.png``: median and inter-quartile band per strategy (see :mod:`trainers.plotting`);
+- ``summary.md``: per strategy, success count, final reward, rollouts to the threshold, wall time; then the
+  failed jobs and, after an interruption, the runs still missing. Rewritten after every finished run;
+- ``run.json``: the config the folder was run with (``--resume`` checks it) and the optimum, for ``plot``.
 
-Jobs run in separate processes through joblib (``backend="loky"``, or ``"ray"`` for a Ray cluster:
-``RAY_ADDRESS`` or a local Ray).
+A folder that already holds these outputs is refused unless ``resume`` (skip the runs already in
+``curves.csv``, redo the others) or ``overwrite`` (delete the old outputs first), so TensorBoard never
+mixes two invocations' runs under different ``_<k>`` suffixes.
+
+Jobs run in worker processes owned by the runner (``backend="local"``), which it can kill: a job over
+``job_timeout`` seconds, or all of them on Ctrl-C. ``backend="ray"`` runs them as Ray tasks
+(``RAY_ADDRESS``, else a local Ray) with the same timeout through ``ray.wait`` and ``ray.cancel``.
 """
 
 from __future__ import annotations
 
 import csv
+import fcntl
+import io
+import json
 import math
 import os
+import shutil
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from trainers.config import load_plugin_modules
+from trainers.plotting import Curve, Panel, plot_panels, read_curves
+from trainers.pools import JobFailure, JobPool, make_pool
+
 QUICK_SEEDS = 2
 QUICK_UPDATES = 4
-CSV_COLUMNS = ("strategy", "seed", "update", "rollouts", "reward")
-#: TensorBoard points every this many updates: each dump flushes the event file (1–3 ms), which over
-#: thousands of short runs costs more than the updates themselves. curves.csv keeps every update.
+CSV_COLUMNS = ("strategy", "seed", "update", "rollouts", "reward", "env_steps", "wall_time")
+_CURVE_COLUMNS = CSV_COLUMNS[2:]
+FAILURE_COLUMNS = ("strategy", "seed", "kind", "error")
+#: TensorBoard points every this many updates, plus the first and the last: each dump flushes the event
+#: file (1–3 ms), which over thousands of short runs costs more than the updates. curves.csv has them all.
 TB_LOG_INTERVAL = 5
+OUTPUTS = ("tb", "curves.csv", "curves.png", "summary.md", "failures.csv", "run.json")
+#: The config keys a resumed folder must share with the config it is continued with.
+_RUN_KEYS = ("env", "n_rollouts", "updates", "init_std", "init_mean", "threshold")
 
 
 @dataclass
@@ -43,59 +65,133 @@ class RunResult:
     seed: int
     curve: list[tuple[int, float]]  # (rollouts so far, reward of the policy mean)
     wall_seconds: float
+    env_steps: list[int] = field(default_factory=list)  # per curve point, cumulative
+    wall_times: list[float] = field(default_factory=list)  # per curve point, seconds since the start
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def final_reward(self) -> float:
         return self.curve[-1][1] if self.curve else math.nan
 
+    def to_curve(self) -> Curve:
+        """The columns of this run's ``curves.csv`` rows, for the figures."""
+        rows = np.array([row[2:] for row in _curve_rows(self)], dtype=np.float64)
+        return Curve(self.strategy, self.seed, dict(zip(_CURVE_COLUMNS, rows.T, strict=True)))
+
     def rollouts_to(self, threshold: float | None) -> float:
         """Rollouts until the reward of the mean first reaches ``threshold`` (inf if never)."""
-        if threshold is None:
-            return math.inf
-        return next((float(r) for r, value in self.curve if value >= threshold), math.inf)
+        return rollouts_to([r for r, _ in self.curve], [v for _, v in self.curve], threshold)
+
+
+def rollouts_to(rollouts: Sequence[float], rewards: Sequence[float], threshold: float | None) -> float:
+    """Rollouts until ``rewards`` first reach ``threshold`` (inf if never or no threshold)."""
+    if threshold is None:
+        return math.inf
+    return next(
+        (float(r) for r, value in zip(rollouts, rewards, strict=True) if value >= threshold), math.inf
+    )
+
+
+@dataclass
+class JobOptions:
+    """How one job trains: ``compare`` uses the defaults, ``train`` sets budget, output and verbosity."""
+
+    total_timesteps: int | None = None  # None: n_rollouts × updates of the config
+    n_envs: int = 1
+    verbose: int = 0
+    progress_bar: bool = False
+    save_model: bool = False  # save model.zip into the run's TensorBoard folder
+    tb_log_interval: int = TB_LOG_INTERVAL
 
 
 # ---------------------------------------------------------------------------------------------- one job
-def run_job(config: Mapping[str, Any], strategy: str, seed: int, tb_dir: str | None) -> RunResult:
-    """Train ``strategy`` on the config's env with ``seed`` (in a worker process)."""
+def warm_up() -> None:
+    """Import what a job needs, so a worker's start-up is not charged to its first run's wall time."""
+    import cma  # noqa: F401  (imported by CMA-ES at its first ask: seconds, under load)
+    import stable_baselines3  # noqa: F401
+
+    import trainers.baselines
+    import trainers.trainer  # noqa: F401
+
+
+def run_job(
+    config: Mapping[str, Any],
+    strategy: str,
+    seed: int,
+    tb_dir: str | None,
+    options: JobOptions | None = None,
+) -> RunResult:
+    """Train ``strategy`` on the config's env with ``seed`` (in a worker process, or in-process for train)."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    started = time.perf_counter()
-    params = dict(config["strategies"][strategy])
-    env = config["env"]
+    options = options or JobOptions()
+    load_plugin_modules(config.get("plugins", ()))
+    warm_up()
     from trainers.baselines import SB3_AGENTS
 
+    params = dict(config["strategies"].get(strategy, {}))
+    started = time.perf_counter()
     if strategy in SB3_AGENTS:
-        from trainers.baselines import train_agent
-
-        curve = train_agent(
-            strategy, env["id"], env["kwargs"], config["n_rollouts"], config["updates"], seed, tb_dir, params
-        )
+        result = _train_sb3(config, strategy, seed, tb_dir, params, options)
     else:
-        curve = _train_episodic(config, strategy, seed, tb_dir, params)
-    return RunResult(strategy, seed, curve, time.perf_counter() - started)
+        result = _train_episodic(config, strategy, seed, tb_dir, params, options)
+    result.wall_seconds = time.perf_counter() - started
+    return result
+
+
+def _trace_callback(n_rollouts: int, first_dump: bool) -> Any:
+    """An SB3 callback tracing env steps and wall time per batch, and logging the first and last update.
+
+    ``_on_rollout_end`` of the EpisodicTrainer sees the update just recorded; SB3 agents record theirs
+    after it, so their first update reaches TensorBoard at the next batch and the last at training end.
+    """
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Trace(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.env_steps, self.started = 0, time.perf_counter()
+            self.points: dict[int, tuple[int, float]] = {0: (0, 0.0)}
+            self._dumped_first = not first_dump
+
+        def _on_training_start(self) -> None:
+            self.started = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos") or ():
+                self.env_steps += int(info.get("env_steps", 1))
+            if self.num_timesteps % n_rollouts == 0:
+                self.points[self.num_timesteps] = (self.env_steps, self.elapsed())
+            return True
+
+        def elapsed(self) -> float:
+            return time.perf_counter() - self.started
+
+        def _on_rollout_end(self) -> None:
+            if not self._dumped_first and self.logger.name_to_value:
+                self.logger.dump(step=self.num_timesteps)
+                self._dumped_first = True
+
+        def _on_training_end(self) -> None:
+            if self.logger.name_to_value:  # the tail learn() left unlogged
+                self.logger.dump(step=self.num_timesteps)
+
+    return Trace()
+
+
+def _run_dir(model: Any) -> Path | None:
+    folder = model.logger.get_dir()
+    return Path(folder) if folder else None
 
 
 def _train_episodic(
-    config: Mapping[str, Any], strategy: str, seed: int, tb_dir: str | None, params: dict[str, Any]
-) -> list[tuple[int, float]]:
-    from stable_baselines3.common.callbacks import BaseCallback
-
+    config: Mapping[str, Any],
+    strategy: str,
+    seed: int,
+    tb_dir: str | None,
+    params: dict[str, Any],
+    options: JobOptions,
+) -> RunResult:
     from trainers.trainer import EpisodicTrainer, importable_id
-
-    class CurveRecorder(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.curve: list[tuple[int, float]] = []
-
-        def _on_step(self) -> bool:
-            return True
-
-        def _on_rollout_end(self) -> None:
-            # the reward of the mean of the policy that drew this batch, i.e. after the previous update
-            self.curve.append(
-                (self.num_timesteps - self.model.n_rollouts, float(self.locals["policy_mean_reward"]))
-            )
 
     model = EpisodicTrainer(
         importable_id(config["env"]["id"]),
@@ -105,20 +201,140 @@ def _train_episodic(
         init_std=config["init_std"],
         tensorboard_log=tb_dir,
         seed=seed,
+        verbose=options.verbose,
+        n_envs=options.n_envs,
         env_kwargs=config["env"]["kwargs"],
         image_interval=0,
         **params,
     )
-    recorder = CurveRecorder()
-    model.learn(
-        config["n_rollouts"] * config["updates"],
-        callback=recorder,
-        log_interval=TB_LOG_INTERVAL,
-        tb_log_name=f"{strategy}_seed{seed}",
+    trace = _trace_callback(config["n_rollouts"], first_dump=True)
+    curve: list[tuple[int, float, int, float]] = []
+    previous = [0, 0.0]  # env steps and time when the policy that drew this batch came to be
+
+    def record(locals_: dict[str, Any]) -> None:
+        # the reward of the mean of the policy that drew this batch, i.e. after the previous update
+        before = model.num_timesteps - model.n_rollouts
+        curve.append((before, float(locals_["policy_mean_reward"]), int(previous[0]), float(previous[1])))
+        previous[:] = [trace.env_steps, trace.elapsed()]
+
+    try:
+        total = options.total_timesteps or config["n_rollouts"] * config["updates"]
+        model.learn(
+            total,
+            callback=[trace, _FunctionOnRollout(record)],
+            log_interval=options.tb_log_interval,
+            tb_log_name=f"{strategy}_seed{seed}",
+            progress_bar=options.progress_bar,
+        )
+        curve.append((model.num_timesteps, model.policy_mean_reward(), trace.env_steps, trace.elapsed()))
+        run_dir = _run_dir(model)
+        if options.save_model:
+            model.save((run_dir or Path(".")) / "model.zip")
+    finally:
+        model.logger.close()
+        if model.get_env() is not None:
+            model.get_env().close()
+    return _result(strategy, seed, curve, run_dir)
+
+
+def _last(trace: Any, rollouts: int) -> int:
+    """The traced point at or before ``rollouts`` (points exist at every multiple of n_rollouts)."""
+    return max(k for k in trace.points if k <= rollouts)
+
+
+def _FunctionOnRollout(function: Any) -> Any:  # noqa: N802  (a class factory, named like the class)
+    """A callback calling ``function(locals)`` at every rollout end (SB3's ConvertCallback calls its
+    function per step, before ``policy_mean_reward`` exists)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class OnRollout(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            function(self.locals)
+
+    return OnRollout()
+
+
+def _train_sb3(
+    config: Mapping[str, Any],
+    strategy: str,
+    seed: int,
+    tb_dir: str | None,
+    params: dict[str, Any],
+    options: JobOptions,
+) -> RunResult:
+    """An SB3 agent on the same env and budget; update 0 is the shared initial policy mean's reward."""
+    from trainers.baselines import train_agent
+
+    n_rollouts = config["n_rollouts"]
+    total = options.total_timesteps or n_rollouts * config["updates"]
+    trace = _trace_callback(n_rollouts, first_dump=True)
+    saver = _ModelSaver(options.save_model)
+    points = train_agent(
+        strategy,
+        config["env"]["id"],
+        config["env"]["kwargs"],
+        n_rollouts,
+        max(1, total // n_rollouts),
+        seed,
+        tb_dir,
+        params,
+        callback=[trace, saver],
     )
-    final = (model.num_timesteps, model.policy_mean_reward())
-    model.get_env().close()
-    return [*recorder.curve, final]
+    points[0] = (0, initial_mean_reward(config))
+    curve = [(r, value, *trace.points[_last(trace, r)]) for r, value in points]
+    return _result(strategy, seed, curve, saver.run_dir)
+
+
+def _ModelSaver(enabled: bool) -> Any:  # noqa: N802  (a class factory, named like the class)
+    """Saves an SB3 agent as ``model.zip`` in its own TensorBoard run folder at training end."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class ModelSaver(BaseCallback):
+        run_dir: Path | None = None
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_training_end(self) -> None:
+            self.run_dir = _run_dir(self.model)
+            if enabled:
+                self.model.save((self.run_dir or Path(".")) / "model.zip")
+
+    return ModelSaver()
+
+
+def initial_mean_reward(config: Mapping[str, Any]) -> float:
+    """The reward of the initial policy mean (``init_mean``, default 0): update 0 of every curve."""
+    import gymnasium as gym
+
+    from trainers.trainer import importable_id
+
+    env = gym.make(importable_id(config["env"]["id"]), **config["env"]["kwargs"])
+    try:
+        env.reset(seed=0)
+        mean = np.broadcast_to(
+            np.asarray(config.get("init_mean") or 0.0, dtype=np.float64), env.action_space.shape
+        )
+        return float(env.step(mean.copy())[1])
+    finally:
+        env.close()
+
+
+def _result(
+    strategy: str, seed: int, curve: list[tuple[int, float, int, float]], run_dir: Path | None
+) -> RunResult:
+    return RunResult(
+        strategy,
+        seed,
+        [(int(r), float(v)) for r, v, _, _ in curve],
+        wall_seconds=curve[-1][3] if curve else 0.0,
+        env_steps=[int(s) for _, _, s, _ in curve],
+        wall_times=[float(t) for _, _, _, t in curve],
+        extra={"run_dir": str(run_dir) if run_dir else None},
+    )
 
 
 # ---------------------------------------------------------------------------------------------- runner
@@ -130,107 +346,252 @@ def quick_config(config: Mapping[str, Any]) -> dict[str, Any]:
     return quick
 
 
+def default_strategies(config: Mapping[str, Any]) -> list[str]:
+    """The config's strategies minus the SB3 agents (opt-in: they cost minutes per run on the WAM tasks)."""
+    from trainers.baselines import SB3_AGENTS
+
+    return [name for name in config["strategies"] if name not in SB3_AGENTS]
+
+
 def compare(
     config: Mapping[str, Any],
     out: str | Path,
     seeds: int | None = None,
     jobs: int = 2,
-    backend: str = "loky",
+    backend: str = "local",
     progress: bool = True,
     strategies: Iterable[str] | None = None,
+    job_timeout: float | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
 ) -> list[RunResult]:
-    """Run every (strategy, seed) job of ``config`` and write the four outputs into ``out``."""
-    from joblib import Parallel, delayed, parallel_backend
+    """Run every (strategy, seed) job of ``config`` not yet in ``out`` and write the outputs into ``out``.
 
+    ``strategies`` defaults to every strategy of the config (the CLI leaves out the SB3 agents). On
+    Ctrl-C the workers are stopped, the summary and figure of what finished are written, and the
+    ``KeyboardInterrupt`` is raised again. Returns the runs finished by this call.
+    """
+    names = _check_strategies(config, strategies)
+    n_seeds = _positive_int(config["seeds"] if seeds is None else seeds, "seeds")
+    jobs = _positive_int(jobs, "jobs")
+    if job_timeout is not None and not (isinstance(job_timeout, (int, float)) and job_timeout > 0):
+        raise ValueError(f"job_timeout must be a positive number of seconds, got {job_timeout!r}")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    names = list(strategies or config["strategies"])
+    done = _prepare_out(out, config, resume, overwrite)
+    # seed-major order: every strategy gets runs early (an interruption leaves comparable data) and the
+    # progress bar's rate mixes cheap and costly strategies
+    tasks = [(name, seed) for seed in range(n_seeds) for name in names if (name, seed) not in done]
+    for name, seed in tasks:  # leftovers of an interrupted attempt would shift the TensorBoard suffix
+        for stale in (out / "tb").glob(f"{name}_seed{seed}_*"):
+            shutil.rmtree(stale)
+    runner = _Runner(config, out, names, jobs, progress)
+    try:
+        runner.run(tasks, make_pool(backend, jobs), job_timeout)
+    except KeyboardInterrupt:
+        runner.finish(interrupted=True)
+        raise
+    runner.finish(interrupted=False)
+    return sorted(runner.results, key=lambda r: (names.index(r.strategy), r.seed))
+
+
+def _positive_int(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _check_strategies(config: Mapping[str, Any], strategies: Iterable[str] | None) -> list[str]:
+    names = list(config["strategies"]) if strategies is None else list(dict.fromkeys(strategies))
     unknown = sorted(set(names) - set(config["strategies"]))
     if unknown:
         raise ValueError(f"strategies not in the config: {', '.join(unknown)}")
-    n_seeds = config["seeds"] if seeds is None else int(seeds)
-    tasks = [(name, seed) for name in names for seed in range(n_seeds)]
-    tb_dir = str(out / "tb")
-    started = time.perf_counter()
-    with _backend(backend, parallel_backend):
-        # loky hands each result over as soon as it is done; Ray's joblib backend returns them all at the end.
-        runner = Parallel(n_jobs=jobs, return_as="generator_unordered" if backend == "loky" else "list")
-        results = list(
-            _progress(runner(delayed(run_job)(config, n, s, tb_dir) for n, s in tasks), len(tasks), progress)
+    if not names:
+        raise ValueError("strategies must name at least one strategy of the config")
+    return names
+
+
+def _run_record(config: Mapping[str, Any]) -> dict[str, Any]:
+    return {"name": config["name"], **{key: config.get(key) for key in _RUN_KEYS}}
+
+
+def _prepare_out(out: Path, config: Mapping[str, Any], resume: bool, overwrite: bool) -> set[tuple[str, int]]:
+    """Make ``out`` ready; return the (strategy, seed) runs already done there (only with ``resume``)."""
+    if resume and overwrite:
+        raise ValueError("resume and overwrite exclude each other")
+    existing = [name for name in OUTPUTS if (out / name).exists()]
+    if existing and not (resume or overwrite):
+        raise ValueError(
+            f"out: {out} already holds a comparison ({', '.join(existing)}); pass --resume to continue it "
+            "or --overwrite to replace it"
         )
-    results.sort(key=lambda r: (names.index(r.strategy), r.seed))
-    elapsed = time.perf_counter() - started
-    write_curves_csv(results, out / "curves.csv", config["n_rollouts"])
-    plot_curves(results, out / "curves.png", config)
-    (out / "summary.md").write_text(summary_markdown(results, config, elapsed, jobs), encoding="utf-8")
-    return results
+    if overwrite:
+        for name in existing:
+            path = out / name
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+    record = _run_record(config)
+    meta = out / "run.json"
+    if resume and meta.is_file():
+        before = json.loads(meta.read_text(encoding="utf-8"))
+        changed = [key for key in _RUN_KEYS if before.get(key) != record[key]]
+        if changed:
+            raise ValueError(f"resume: {out} was run with a different {changed[0]!r}; use another --out")
+    record["optimum"] = env_optimum(config)
+    meta.write_text(json.dumps(record, indent=1), encoding="utf-8")
+    csv_path = out / "curves.csv"
+    if not resume or not csv_path.is_file():
+        return set()
+    _drop_torn_line(csv_path)
+    return {(c.strategy, c.seed) for c in read_curves(csv_path)}
 
 
-def _backend(name: str, parallel_backend: Any) -> Any:
-    if name == "loky":
-        return parallel_backend("loky")
-    if name == "ray":
-        from ray.util.joblib import register_ray
+def env_optimum(config: Mapping[str, Any]) -> float | None:
+    """The best possible reward when the env knows it (``optimum_reward``), for the figures."""
+    import gymnasium as gym
 
-        register_ray()
-        return parallel_backend("ray")
-    raise ValueError(f"backend must be 'loky' or 'ray', got {name!r}")
+    from trainers.trainer import importable_id
+
+    env = gym.make(importable_id(config["env"]["id"]), **config["env"]["kwargs"])
+    try:
+        value = getattr(env.unwrapped, "optimum_reward", None)
+        value = value() if callable(value) else value
+        return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else None
+    finally:
+        env.close()
 
 
-def _progress(results: Iterable[RunResult], total: int, enabled: bool) -> Iterable[RunResult]:
-    if not enabled:
-        return results
+def _drop_torn_line(path: Path) -> None:
+    """Cut a half-written last line (a run killed mid-append cannot happen, a disk full can)."""
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with path.open("r+b") as handle:
+            handle.truncate(data.rfind(b"\n") + 1)
+
+
+class _Runner:
+    """Schedules the jobs on a pool and writes each outcome the moment it arrives."""
+
+    def __init__(self, config: Mapping[str, Any], out: Path, names: list[str], jobs: int, progress: bool):
+        self.config, self.out, self.names, self.jobs, self.progress = config, out, names, jobs, progress
+        self.results: list[RunResult] = []
+        self.failures: list[JobFailure] = []
+        self.missing: list[tuple[str, int]] = []
+        self.started = time.perf_counter()
+        self.tb_dir = str(out / "tb")
+        (out / "failures.csv").write_text(",".join(FAILURE_COLUMNS) + "\n", encoding="utf-8")
+
+    def run(self, tasks: list[tuple[str, int]], pool: JobPool, job_timeout: float | None) -> None:
+        rollouts_per_job = self.config["n_rollouts"] * self.config["updates"]
+        bar = _progress_bar(len(tasks) * rollouts_per_job, self.progress)
+        self.missing = list(tasks)
+        try:
+            for task, outcome in pool.run(
+                [(self.config, name, seed, self.tb_dir) for name, seed in tasks], job_timeout
+            ):
+                self.missing.remove((task[1], task[2]))
+                self._record(outcome)
+                if bar is not None:
+                    bar.update(rollouts_per_job)
+                    bar.set_postfix_str(f"{len(self.results)} done, {len(self.failures)} failed")
+        finally:
+            if bar is not None:
+                bar.close()
+
+    def _record(self, outcome: RunResult | JobFailure) -> None:
+        if isinstance(outcome, JobFailure):
+            self.failures.append(outcome)
+            _append_locked(self.out / "failures.csv", _failure_rows(outcome))
+        else:
+            self.results.append(outcome)
+            _append_locked(self.out / "curves.csv", _curve_rows(outcome), header=CSV_COLUMNS)
+        self._write_summary()
+
+    def _write_summary(self, interrupted: bool = False) -> list[Curve]:
+        path = self.out / "curves.csv"
+        curves = read_curves(path) if path.is_file() else []
+        text = summary_markdown(
+            curves,
+            self.config,
+            time.perf_counter() - self.started,
+            self.jobs,
+            failures=self.failures,
+            missing=self.missing if interrupted else (),
+        )
+        _write_atomic(self.out / "summary.md", text)
+        return curves
+
+    def finish(self, interrupted: bool) -> None:
+        curves = self._write_summary(interrupted)
+        if curves:
+            meta = json.loads((self.out / "run.json").read_text(encoding="utf-8"))
+            panel = Panel(self.config["name"], curves, self.config.get("threshold"), meta.get("optimum"))
+            plot_panels([panel], self.out / "curves.png", order=self.names)
+
+
+def _progress_bar(total: int, enabled: bool) -> Any:
+    """A bar in rollouts, not jobs, so its rate and ETA do not depend on which strategies finished first."""
+    if not enabled or total == 0:
+        return None
     from tqdm.auto import tqdm
 
-    return tqdm(results, total=total, desc="runs", unit="run")
+    return tqdm(total=total, desc="rollouts", unit="rollout", unit_scale=True, smoothing=0.05)
 
 
 # ---------------------------------------------------------------------------------------------- outputs
-def write_curves_csv(results: Iterable[RunResult], path: Path, n_rollouts: int) -> None:
-    with path.open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(CSV_COLUMNS)
-        for result in results:
-            for update, (rollouts, reward) in enumerate(result.curve):
-                writer.writerow([result.strategy, result.seed, update, rollouts, f"{reward:.10g}"])
+def _curve_rows(result: RunResult) -> list[list[Any]]:
+    steps = result.env_steps or [r for r, _ in result.curve]
+    times = result.wall_times or [math.nan] * len(result.curve)
+    return [
+        [result.strategy, result.seed, update, rollouts, f"{reward:.10g}", step, f"{wall:.4f}"]
+        for update, ((rollouts, reward), step, wall) in enumerate(
+            zip(result.curve, steps, times, strict=True)
+        )
+    ]
 
 
-def _grouped(results: Iterable[RunResult]) -> dict[str, list[RunResult]]:
-    groups: dict[str, list[RunResult]] = {}
+def _failure_rows(failure: JobFailure) -> list[list[Any]]:
+    return [[failure.strategy, failure.seed, failure.kind, failure.error]]
+
+
+def _append_locked(path: Path, rows: list[list[Any]], header: Sequence[str] | None = None) -> None:
+    """Append ``rows`` in one ``write`` under an exclusive lock, header first if the file is new."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    with path.open("a", newline="", encoding="utf-8") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            if header is not None and handle.tell() == 0:
+                writer.writerow(header)
+            writer.writerows(rows)
+            handle.write(buffer.getvalue())
+            handle.flush()
+            os.fsync(handle.fileno())
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def write_curves_csv(results: Iterable[RunResult], path: Path) -> None:
+    """Write ``results`` as a fresh ``curves.csv`` (the runner appends run by run instead)."""
+    path.unlink(missing_ok=True)
     for result in results:
-        groups.setdefault(result.strategy, []).append(result)
-    return groups
+        _append_locked(path, _curve_rows(result), header=CSV_COLUMNS)
 
 
-def plot_curves(results: Iterable[RunResult], path: Path, config: Mapping[str, Any]) -> None:
-    """Mean ± 2 std of the reward of the policy mean per strategy, against rollouts."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, axis = plt.subplots(figsize=(7, 4.5))
-    for name, runs in _grouped(results).items():
-        length = min(len(r.curve) for r in runs)
-        if length == 0:
-            continue
-        rewards = np.array([[value for _, value in r.curve[:length]] for r in runs])
-        rollouts = np.array([rollout for rollout, _ in runs[0].curve[:length]])
-        mean, spread = rewards.mean(axis=0), 2.0 * rewards.std(axis=0)
-        (line,) = axis.plot(rollouts, mean, label=f"{name} ({len(runs)} seeds)")
-        axis.fill_between(rollouts, mean - spread, mean + spread, color=line.get_color(), alpha=0.15)
-    if config.get("threshold") is not None:
-        axis.axhline(config["threshold"], color="k", linestyle=":", label="threshold")
-    axis.set(xlabel="rollouts", ylabel="reward of the policy mean", title=f"{config['name']}: mean ± 2 std")
-    axis.legend(fontsize="small")
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
+def _write_atomic(path: Path, text: str) -> None:
+    temporary = path.with_name(f".{path.name}.tmp")
+    temporary.write_text(text, encoding="utf-8")
+    os.replace(temporary, path)
 
 
 def summary_markdown(
-    results: Iterable[RunResult], config: Mapping[str, Any], elapsed: float, jobs: int
+    curves: Sequence[Curve],
+    config: Mapping[str, Any],
+    elapsed: float,
+    jobs: int,
+    failures: Sequence[JobFailure] = (),
+    missing: Sequence[tuple[str, int]] = (),
 ) -> str:
+    """The Markdown summary of the runs in ``curves`` (all of the folder's, resumed ones included)."""
     threshold = config.get("threshold")
     lines = [
         f"# {config['name']}: comparison",
@@ -242,33 +603,64 @@ def summary_markdown(
             if threshold is not None
             else "no success threshold: compare the final rewards and the curves."
         ),
-        f"Total wall time {elapsed:.1f} s with {jobs} parallel jobs.",
+        f"Wall time of this invocation {elapsed:.1f} s with {jobs} parallel jobs; per run it excludes worker "
+        "start-up.",
         "",
-        "| strategy | runs | success | final reward (mean ± std) | median rollouts to threshold "
-        "| wall time per run (s) |",
-        "|---|---|---|---|---|---|",
+        "| strategy | runs | success | final reward (median [IQR]) | final reward (mean ± std) "
+        "| median rollouts to threshold | wall time per run (s) |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for name, runs in _grouped(results).items():
-        finals = np.array([r.final_reward for r in runs])
-        success = f"{int(np.sum(finals >= threshold))}/{len(runs)}" if threshold is not None else "–"
-        median_rollouts = float(np.median([r.rollouts_to(threshold) for r in runs]))
-        shown = "–" if threshold is None else "∞" if math.isinf(median_rollouts) else f"{median_rollouts:g}"
-        walls = np.array([r.wall_seconds for r in runs])
-        lines.append(
-            f"| {name} | {len(runs)} | {success} | {finals.mean():.4g} ± {finals.std():.2g} "
-            f"| {shown} | {walls.mean():.2f} |"
-        )
-    failures = _failure_lines(results, threshold)
-    return "\n".join([*lines, *failures, ""])
+    groups = _grouped(curves, list(config["strategies"]))
+    lines += [_summary_row(name, runs, threshold) for name, runs in groups.items()]
+    lines += _unsuccessful_lines(groups, threshold)
+    lines += _failure_lines(failures, missing)
+    return "\n".join([*lines, ""])
 
 
-def _failure_lines(results: Iterable[RunResult], threshold: float | None) -> list[str]:
-    """Mean final reward of the unsuccessful runs (the paper quotes it for the bottle task)."""
+def _grouped(curves: Iterable[Curve], order: Sequence[str]) -> dict[str, list[Curve]]:
+    """Runs per strategy, strategies in ``order`` (then any others), runs by seed."""
+    groups: dict[str, list[Curve]] = {}
+    for curve in curves:
+        groups.setdefault(curve.strategy, []).append(curve)
+    ranked = sorted(groups, key=lambda name: order.index(name) if name in order else len(order))
+    return {name: sorted(groups[name], key=lambda c: c.seed) for name in ranked}
+
+
+def _summary_row(name: str, runs: list[Curve], threshold: float | None) -> str:
+    finals = np.array([run.reward[-1] for run in runs])
+    success = f"{int(np.sum(finals >= threshold))}/{len(runs)}" if threshold is not None else "–"
+    median_rollouts = float(
+        np.median([rollouts_to(r.columns["rollouts"], r.reward, threshold) for r in runs])
+    )
+    shown = "–" if threshold is None else "∞" if math.isinf(median_rollouts) else f"{median_rollouts:g}"
+    walls = [run.columns["wall_time"][-1] for run in runs if "wall_time" in run.columns]
+    wall = f"{np.mean(walls):.2f}" if walls else "–"
+    q1, median, q3 = np.percentile(finals, [25, 50, 75])
+    return (
+        f"| {name} | {len(runs)} | {success} | {median:.4g} [{q1:.4g}, {q3:.4g}] "
+        f"| {finals.mean():.4g} ± {finals.std():.2g} | {shown} | {wall} |"
+    )
+
+
+def _unsuccessful_lines(groups: Mapping[str, list[Curve]], threshold: float | None) -> list[str]:
+    """Mean final reward of the runs below the threshold (the paper quotes it for the bottle task)."""
     if threshold is None:
         return []
-    lines = ["", "| strategy | failures | mean final reward of failures |", "|---|---|---|"]
-    for name, runs in _grouped(results).items():
-        failed = [r.final_reward for r in runs if not r.final_reward >= threshold]
-        mean = f"{np.mean(failed):.3f}" if failed else "–"
-        lines.append(f"| {name} | {len(failed)} | {mean} |")
+    lines = ["", "| strategy | unsuccessful runs | mean final reward of those |", "|---|---|---|"]
+    for name, runs in groups.items():
+        below = [run.reward[-1] for run in runs if not run.reward[-1] >= threshold]
+        lines.append(f"| {name} | {len(below)} | {f'{np.mean(below):.3f}' if below else '–'} |")
+    return lines
+
+
+def _failure_lines(failures: Sequence[JobFailure], missing: Sequence[tuple[str, int]]) -> list[str]:
+    lines = ["", "## failures", ""]
+    if not failures:
+        lines.append("No job failed.")
+    else:
+        lines += ["| strategy | seed | kind | error |", "|---|---|---|---|"]
+        lines += [f"| {f.strategy} | {f.seed} | {f.kind} | {f.error.replace('|', '/')} |" for f in failures]
+    if missing:
+        shown = ", ".join(f"{name} seed {seed}" for name, seed in missing)
+        lines += ["", f"**Interrupted**: {len(missing)} runs not finished ({shown}); continue with --resume."]
     return lines

@@ -1,0 +1,146 @@
+"""``compare`` loses nothing: a job that raises, exits, hangs, or a Ctrl-C midway leaves every finished run
+on disk and says in ``summary.md`` what failed.
+
+Faults come from a strategy registered through the config's ``plugins`` key (this module is the plugin),
+the way a user adds a strategy: no runner internals are patched.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import pytest
+import yaml
+
+from trainers.base_strategy import Strategy
+from trainers.strategies import STRATEGIES
+
+ROOT = Path(__file__).resolve().parents[1]
+FAULTS = ("none", "raise", "exit", "hang", "slow")
+
+
+class FaultyStrategy(Strategy):
+    """Random search whose run with seed ``k`` does ``faults[k]`` at its first update (test only)."""
+
+    name = "faulty"
+    defaults: ClassVar[dict[str, Any]] = {"faults": []}
+
+    def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None, **params: Any) -> None:
+        super().__init__(mean, cov, seed)
+        faults = list(params.get("faults", []))
+        if not all(f in FAULTS for f in faults):
+            raise ValueError(f"faults must be a list of {FAULTS}, got {faults!r}")
+        self.fault = faults[seed] if seed is not None and seed < len(faults) else "none"
+
+    def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
+        if self.fault == "raise":
+            raise RuntimeError("injected failure")
+        if self.fault == "exit":
+            os._exit(3)
+        if self.fault == "hang":
+            time.sleep(600)
+        if self.fault == "slow":
+            time.sleep(1.0)
+        self.n_updates += 1
+        self._policy = type(self._policy)(thetas[int(np.argmax(rewards))], self._policy.cov)
+        return {}
+
+
+STRATEGIES.setdefault("faulty", FaultyStrategy)
+
+
+def fault_config(faults: list[str], seeds: int) -> dict[str, Any]:
+    return {
+        "name": "faults",
+        "plugins": [__name__],
+        "env": {"id": "dreps_gym/Multimodal2D-v0", "kwargs": {}},
+        "n_rollouts": 10,
+        "updates": 2,
+        "seeds": seeds,
+        "threshold": -11.53,
+        "strategies": {"reps": {"n_reuse": 0}, "faulty": {"faults": faults}},
+    }
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_a_job_that_raises_exits_or_hangs_is_recorded_and_the_others_go_on(tmp_path: Path) -> None:
+    from trainers.compare import compare
+    from trainers.config import validate_config
+
+    config = validate_config(fault_config(["none", "raise", "exit", "hang"], seeds=4))
+    results = compare(config, tmp_path, jobs=2, progress=False, job_timeout=8.0)
+    assert sorted((r.strategy, r.seed) for r in results) == [("faulty", 0), *(("reps", s) for s in range(4))]
+    rows = read_rows(tmp_path / "curves.csv")
+    assert sorted({(r["strategy"], r["seed"]) for r in rows}) == sorted(
+        [("faulty", "0"), *(("reps", str(s)) for s in range(4))]
+    )
+    assert len(rows) == 5 * 3
+    failures = {(r["seed"], r["kind"]): r["error"] for r in read_rows(tmp_path / "failures.csv")}
+    assert set(failures) == {("1", "exception"), ("2", "died"), ("3", "timeout")}
+    assert "RuntimeError: injected failure" in failures["1", "exception"]
+    assert "exited with code 3" in failures["2", "died"]
+    summary = (tmp_path / "summary.md").read_text()
+    assert "## failures" in summary and "| faulty | 1 | exception | RuntimeError: injected failure" in summary
+    assert "| faulty | 3 | timeout |" in summary and "| reps | 4 |" in summary
+    assert (tmp_path / "curves.png").stat().st_size > 10_000
+
+
+def test_sigint_midway_stops_cleanly_and_keeps_what_finished(tmp_path: Path) -> None:
+    config = tmp_path / "faults.yaml"
+    config.write_text(yaml.safe_dump(fault_config(["slow"] * 6, seeds=6)), encoding="utf-8")
+    out = tmp_path / "out"
+    paths = [str(ROOT), str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths)}
+    command = [sys.executable, "-m", "dreps_gym", "compare", str(config), "--out", str(out), "--no-progress"]
+    process = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while not _has_rows(out / "curves.csv", 2) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert process.returncode == 130, stderr.decode()[-2000:]
+    assert b"Traceback" not in stderr and b"interrupted" in stderr
+    finished = {(r["strategy"], r["seed"]) for r in read_rows(out / "curves.csv")}
+    assert finished and len(finished) < 12
+    summary = (out / "summary.md").read_text()
+    assert "**Interrupted**" in summary and "--resume" in summary
+    assert (out / "curves.png").is_file()
+
+
+def _has_rows(path: Path, runs: int) -> bool:
+    return path.is_file() and len({tuple(r[:2]) for r in csv.reader(path.open())} - {("strategy", "seed")}) >= runs
+
+
+def test_resume_skips_finished_runs_and_a_used_folder_is_refused(tmp_path: Path) -> None:
+    from trainers.compare import compare
+    from trainers.config import validate_config
+
+    config = validate_config({**fault_config([], seeds=1), "strategies": {"reps": {}, "random": {}}})
+    first = compare(config, tmp_path, jobs=1, progress=False, strategies=["reps"])
+    with pytest.raises(ValueError, match="--resume"):
+        compare(config, tmp_path, jobs=1, progress=False)
+    second = compare(config, tmp_path, jobs=1, progress=False, resume=True)
+    assert [r.strategy for r in second] == ["random"]
+    rows = read_rows(tmp_path / "curves.csv")
+    assert sorted({r["strategy"] for r in rows}) == ["random", "reps"] and len(rows) == 6
+    assert sorted(p.name for p in (tmp_path / "tb").iterdir()) == ["random_seed0_1", "reps_seed0_1"]
+    again = compare(config, tmp_path, jobs=1, progress=False, overwrite=True, strategies=["reps"])
+    assert [r.curve for r in again] == [r.curve for r in first]  # same seed, same numbers
+    assert {r["strategy"] for r in read_rows(tmp_path / "curves.csv")} == {"reps"}
+    with pytest.raises(ValueError, match="different 'updates'"):
+        compare({**config, "updates": 3}, tmp_path, jobs=1, progress=False, resume=True)
