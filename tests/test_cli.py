@@ -56,6 +56,7 @@ def test_cli_trains_a_tiny_config_end_to_end(tmp_path: Path) -> None:
     for strategy in ("reps", "dreps"):
         run_dir = tmp_path / "out" / "tiny" / f"{strategy}_seed3_1"
         assert f"model saved to {run_dir / 'model.zip'}" in result.stdout
+        assert (run_dir / "curve.png").stat().st_size > 5_000
         model = EpisodicTrainer.load(run_dir / "model.zip", env=gym.make("dreps_gym/Multimodal2D-v0"))
         assert model.strategy.name == strategy and model.num_timesteps == 60 and model.seed == 3
         (events,) = run_dir.glob("events.out.tfevents.*")
@@ -63,6 +64,10 @@ def test_cli_trains_a_tiny_config_end_to_end(tmp_path: Path) -> None:
         accumulator.Reload()
         assert {"rollout/ep_rew_mean", "train/kl", "train/guard"} <= set(accumulator.Tags()["scalars"])
     assert "tensorboard --logdir" in result.stdout
+    assert (
+        "reps: final reward of the policy mean -" in result.stdout
+        and "after 60 rollouts (3 updates" in result.stdout
+    )
 
 
 def test_cli_options_select_strategy_and_timesteps(
@@ -71,13 +76,14 @@ def test_cli_options_select_strategy_and_timesteps(
     config = write_config(tmp_path, TINY)
     out = tmp_path / "out"
     assert (
-        main(["train", str(config), "--strategy", "ndreps", "--total-timesteps", "40", "--out", str(out)])
+        main(["train", str(config), "--strategy", "nDREPS", "--total-timesteps", "40", "--out", str(out)])
         == 0
     )
     model = EpisodicTrainer.load(out / "tiny" / "ndreps_seed0_1" / "model.zip")
     assert model.strategy.name == "ndreps" and model.num_timesteps == 40
     assert not (out / "tiny" / "reps_seed0_1").exists()
-    assert "ndreps: trained 40 rollouts" in capsys.readouterr().out
+    assert "ndreps: final reward of the policy mean" in (out_text := capsys.readouterr().out)
+    assert "after 40 rollouts (2 updates" in out_text
 
 
 def test_cli_same_seed_same_model(tmp_path: Path) -> None:
@@ -98,13 +104,55 @@ def test_help_explains_commands_and_config() -> None:
     train_help = run_cli("train", "--help").stdout
     for option in ("--strategy", "--seed", "--total-timesteps", "--out"):
         assert option in train_help
+    for name in ("reps", "ndreps", "dreps", "cmaes", "random", "ppo", "sac"):
+        assert name in result.stdout and name in train_help
+    compare_help = " ".join(run_cli("compare", "--help").stdout.split())
+    for text in ("--with-sb3", "--job-timeout", "--resume", "--overwrite", "-1 = all cores", "over an hour"):
+        assert text in compare_help
+    version = run_cli("--version")
+    assert version.returncode == 0 and version.stdout.startswith("dreps-gym 0.")
+
+
+def test_user_errors_are_one_line_naming_file_and_key(tmp_path: Path) -> None:
+    bad = write_config(
+        tmp_path, {**TINY, "env": {"id": "dreps_gym/Multimodal2D-v0", "kwargs": {"colour": 1}}}
+    )
+    for command in ("validate", "train", "compare"):
+        result = (
+            run_cli(command, str(bad), "--out", str(tmp_path / "o"))
+            if command != "validate"
+            else run_cli(command, str(bad))
+        )
+        assert result.returncode == 2 and "Traceback" not in result.stderr
+        assert result.stderr.strip().splitlines() == [
+            f"dreps-gym: error: {bad}: env.kwargs.colour: unknown keyword (allowed: psi, dim, render_mode)"
+        ]
+    result = run_cli("train", str(write_config(tmp_path, TINY, "ok.yaml")), "--n-envs", "0")
+    assert result.returncode == 2 and result.stderr.startswith("dreps-gym: error: --n-envs: must be >= 1")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_missing_extra_gives_the_install_hint(tmp_path: Path) -> None:
+    """With stable-baselines3 made unimportable, train says which extra to install, in one line."""
+    blocker = tmp_path / "blocked" / "stable_baselines3"
+    blocker.mkdir(parents=True)
+    (blocker / "__init__.py").write_text(
+        "raise ModuleNotFoundError(\"No module named 'stable_baselines3'\", name='stable_baselines3')\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(blocker.parent), str(ROOT)])}
+    command = [sys.executable, "-m", "dreps_gym", "train", str(write_config(tmp_path, TINY))]
+    result = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path, env=env, check=False)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip() == (
+        'dreps-gym: error: stable_baselines3 is not installed; install it with: pip install "dreps-gym[sb3]"'
+    )
 
 
 def test_cli_rejects_an_invalid_config_naming_the_key(tmp_path: Path) -> None:
     config = write_config(tmp_path, {**TINY, "n_rolouts": 20})
     result = run_cli("train", str(config), "--out", str(tmp_path / "out"))
     assert result.returncode == 2
-    assert "unknown key 'n_rolouts'" in result.stderr and "Traceback" not in result.stderr
+    assert "cfg.yaml: n_rolouts: unknown key" in result.stderr and "Traceback" not in result.stderr
     assert not (tmp_path / "out").exists()
 
 
@@ -142,13 +190,32 @@ def test_multimodal_config_has_the_paper_settings() -> None:
 @pytest.mark.parametrize(
     ("change", "key"),
     [
-        ({"colour": "red"}, "'colour'"),
+        ({"colour": "red"}, "colour: unknown key"),
         ({"name": None}, "name"),
         ({"name": "has space"}, "name"),
-        ({"env": {"id": "x", "kwarg": {}}}, "env.kwarg"),
+        ({"env": {"id": "x", "kwarg": {}}}, "env.kwarg: unknown key"),
         ({"env": {"kwargs": {}}}, "env.id"),
         ({"env": {"id": "dreps_gym/Multimodal2D-v0", "kwargs": [1]}}, "env.kwargs"),
-        ({"env": {"id": "Multimodal2D-v0"}}, "env.id 'Multimodal2D-v0' is not a registered"),
+        ({"env": {"id": "Multimodal2D-v0"}}, "env.id: 'Multimodal2D-v0' is not a registered"),
+        ({"name": ".."}, "name: must be one path component"),
+        ({"name": "a/b"}, "name: must be one path component"),
+        ({"name": ""}, "name: must be one path component"),
+        ({"name": "/abs"}, "name: must be one path component"),
+        (
+            {"env": {"id": "dreps_gym/Multimodal2D-v0", "kwargs": {"dim": "three"}}},
+            "env.kwargs.dim: must be int",
+        ),
+        ({"env": {"id": "dreps_gym/Multimodal2D-v0", "kwargs": {"dimm": 3}}}, "env.kwargs.dimm: unknown"),
+        (
+            {"env": {"id": "dreps_gym/WamBottles-v0", "kwargs": {"backend": 1}}},
+            "env.kwargs.backend: must be str",
+        ),
+        ({"strategies": {"ppo": {"n_steps": "abc"}}}, "strategies.ppo.n_steps: must be int"),
+        ({"strategies": {"ppo": {"n_step": 10}}}, "strategies.ppo.n_step: unknown keyword"),
+        ({"strategies": {"ppo": {"env": "x"}}}, "strategies.ppo.env: set by the runner"),
+        ({"strategies": {"cmaes": {"cma_options": {"popsiz": 4}}}}, "strategies.cmaes.cma_options.popsiz"),
+        ({"plugins": ["no_such_module_here"]}, "plugins[0]: cannot import"),
+        ({"plugins": "x"}, "plugins: must be a list"),
         ({"n_rollouts": 0}, "n_rollouts"),
         ({"n_rollouts": 2.5}, "n_rollouts"),
         ({"updates": True}, "updates"),
@@ -174,7 +241,7 @@ def test_invalid_config_names_the_key(change: dict[str, Any], key: str) -> None:
 def test_missing_required_key_and_non_mapping() -> None:
     cfg = dict(TINY)
     del cfg["updates"]
-    with pytest.raises(ConfigError, match="missing required key 'updates'"):
+    with pytest.raises(ConfigError, match="updates: missing required key"):
         validate_config(cfg)
     with pytest.raises(ConfigError, match="must be a mapping"):
         validate_config([1, 2])

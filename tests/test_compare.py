@@ -31,12 +31,29 @@ def test_quick_compare_writes_the_four_outputs(config_path: Path, tmp_path: Path
         str(config["n_rollouts"]),
         str(2 * config["n_rollouts"]),
     ]
+    assert len({row["reward"] for row in rows if row["update"] == "0"}) == 1  # one shared start, SB3 too
+    assert all(float(row["wall_time"]) >= 0 and int(row["env_steps"]) >= int(row["rollouts"]) for row in rows)
     assert (tmp_path / "curves.png").stat().st_size > 10_000
     summary = (tmp_path / "summary.md").read_text()
     assert "| strategy | runs | success |" in summary and all(f"| {n} |" in summary for n in names)
-    assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
+    assert_every_run_logged(tmp_path / "tb", names)
     if config["threshold"] is None:
         assert "no success threshold" in summary
+
+
+def assert_every_run_logged(tb: Path, names: list[str]) -> None:
+    """Every strategy's event file holds scalars at its first and last update (not just a header)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    assert sorted(p.name for p in tb.iterdir()) == sorted(f"{name}_seed0_1" for name in names)
+    for name in names:
+        (events,) = (tb / f"{name}_seed0_1").glob("events.out.tfevents.*")
+        accumulator = EventAccumulator(str(events))
+        accumulator.Reload()
+        tags = accumulator.Tags()["scalars"]
+        assert tags, f"{name}: empty event file"
+        steps = {event.step for tag in tags for event in accumulator.Scalars(tag)}
+        assert max(steps) >= 100 and len(steps) >= 2, (name, sorted(steps))
 
 
 def test_unknown_strategy_is_refused(tmp_path: Path) -> None:
@@ -69,18 +86,26 @@ def test_command_line_compare_quick(tmp_path: Path) -> None:
     assert main([*args, "--strategy", "dreps"]) == 0
     assert {p.name for p in tmp_path.iterdir()} >= {"curves.csv", "curves.png", "summary.md", "tb"}
     assert main(["compare", str(config), "--seeds", "0"]) == 2
+    assert main([*args, "--strategy", "dreps"]) == 2  # the folder holds results: --resume or --overwrite
+    assert main([*args, "--strategy", "DREPS", "--resume"]) == 0  # both done: nothing to run
 
 
-def test_command_line_train_also_trains_and_saves_an_sb3_baseline(tmp_path: Path) -> None:
+def test_command_line_train_also_trains_and_saves_an_sb3_baseline(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from stable_baselines3 import PPO
 
     from dreps_gym.cli import main
 
     config = Path(__file__).resolve().parents[1] / "configs" / "multimodal2d.yaml"
     args = ["train", str(config), "--strategy", "ppo", "--total-timesteps", "200", "--out", str(tmp_path)]
-    assert main(args) == 0
-    saved = tmp_path / "multimodal2d" / "ppo_seed0" / "model.zip"
-    assert PPO.load(saved).action_space.shape == (2,)
+    assert main(args) == 0 and main(args) == 0
+    for k in (1, 2):  # the layout --help describes: model.zip, curve.png and events in <name>_seed<N>_<k>/
+        run_dir = tmp_path / "multimodal2d" / f"ppo_seed0_{k}"
+        assert PPO.load(run_dir / "model.zip").action_space.shape == (2,)
+        assert (run_dir / "curve.png").is_file() and any(run_dir.glob("events.out.tfevents.*"))
+    assert sorted(p.name for p in (tmp_path / "multimodal2d").iterdir()) == ["ppo_seed0_1", "ppo_seed0_2"]
+    assert "ppo: final reward of the policy mean" in capsys.readouterr().out
     assert main(["train", str(config), "--strategy", "nonsense", "--out", str(tmp_path)]) == 2
 
 
@@ -94,4 +119,5 @@ def test_sb3_agents_run_in_fresh_worker_processes(tmp_path: Path) -> None:
     command += ["--seeds", "1", "--strategy", "a2c", "--out", str(tmp_path)]
     result = subprocess.run(command, capture_output=True, text=True, check=False, cwd=root, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
+    assert "argv[0]" not in result.stdout
     assert "| a2c | 1 |" in (tmp_path / "summary.md").read_text()

@@ -123,7 +123,10 @@ def test_sigint_midway_stops_cleanly_and_keeps_what_finished(tmp_path: Path) -> 
 
 
 def _has_rows(path: Path, runs: int) -> bool:
-    return path.is_file() and len({tuple(r[:2]) for r in csv.reader(path.open())} - {("strategy", "seed")}) >= runs
+    return (
+        path.is_file()
+        and len({tuple(r[:2]) for r in csv.reader(path.open())} - {("strategy", "seed")}) >= runs
+    )
 
 
 def test_resume_skips_finished_runs_and_a_used_folder_is_refused(tmp_path: Path) -> None:

@@ -22,8 +22,13 @@ import csv
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 X_AXES: dict[str, str] = {
     "rollouts": "rollouts",
@@ -113,6 +118,23 @@ def plot_panels(
     ``strategies`` selects (default: all present); ``order`` ranks them (colours, legend), e.g. the
     config's order, others following in order of appearance.
     """
+    import matplotlib.pyplot as plt
+
+    figure = draw_panels(panels, x, stat, strategies, order)
+    out = Path(out)
+    figure.savefig(out, dpi=110)
+    plt.close(figure)
+    return out
+
+
+def draw_panels(
+    panels: Sequence[Panel],
+    x: str = "rollouts",
+    stat: str = "median-iqr",
+    strategies: Sequence[str] | None = None,
+    order: Sequence[str] = (),
+) -> Figure:
+    """The figure of :func:`plot_panels`, not yet saved (tests inspect its artists)."""
     if x not in X_AXES:
         raise ValueError(f"x must be one of {', '.join(X_AXES)}, got {x!r}")
     if stat not in STATS:
@@ -124,8 +146,9 @@ def plot_panels(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    ranked = list(order)
     names = sorted(
-        _selected(panels, strategies), key=lambda n: list(order).index(n) if n in order else len(order)
+        _selected(panels, strategies), key=lambda n: ranked.index(n) if n in ranked else len(ranked)
     )
     styles = {
         name: (f"C{i % 10}", _LINE_STYLES[(i // 10 + i) % len(_LINE_STYLES)]) for i, name in enumerate(names)
@@ -137,10 +160,7 @@ def plot_panels(
         _draw_panel(axis, panel, x, stat, names, styles)
     handles, labels = _legend_entries(axes[0])
     figure.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4), fontsize="small")
-    out = Path(out)
-    figure.savefig(out, dpi=110)
-    plt.close(figure)
-    return out
+    return figure
 
 
 def _selected(panels: Sequence[Panel], strategies: Sequence[str] | None) -> list[str]:
@@ -154,7 +174,7 @@ def _selected(panels: Sequence[Panel], strategies: Sequence[str] | None) -> list
 
 
 def _draw_panel(
-    axis: object, panel: Panel, x: str, stat: str, names: list[str], styles: dict[str, tuple[str, str]]
+    axis: Axes, panel: Panel, x: str, stat: str, names: list[str], styles: dict[str, tuple[str, str]]
 ) -> None:
     for name in names:
         runs = [c for c in panel.curves if c.strategy == name]
@@ -183,7 +203,7 @@ def _x_values(run: Curve, x: str) -> np.ndarray:
 
 
 def _draw_strategy(
-    axis: object, runs: list[Curve], x: str, stat: str, label: str, style: tuple[str, str]
+    axis: Axes, runs: list[Curve], x: str, stat: str, label: str, style: tuple[str, str]
 ) -> None:
     colour, line_style = style
     if stat == "seeds":
@@ -206,7 +226,7 @@ def _draw_strategy(
     axis.fill_between(xs, low, high, color=colour, alpha=0.15, linewidth=0)
 
 
-def _legend_entries(axes: Iterable[object]) -> tuple[list[object], list[str]]:
+def _legend_entries(axes: Iterable[Axes]) -> tuple[list[object], list[str]]:
     """One legend entry per label over all panels (the reference lines' values may differ per panel)."""
     entries: dict[str, object] = {}
     for axis in axes:

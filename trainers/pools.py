@@ -105,6 +105,8 @@ class JobPool(abc.ABC):
 def _serve(connection: multiprocessing.connection.Connection, function: Callable[..., Any]) -> None:
     """A worker: ignore Ctrl-C (the runner decides), warm up, then run the tasks sent until ``None``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # a worker has nothing to say on stdout, and C code (PyBullet's connect: "argv[0]=") writes there
+    os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
     from trainers.compare import warm_up
 
     with contextlib.suppress(ImportError):  # a missing extra fails the jobs needing it, with its message
