@@ -6,6 +6,8 @@
 # between the bottles without knocking any, i.e. R > -1 (the blue solutions of Fig. 10).
 # The kinematic backend makes the 50 x 50 x 5000 rollouts cheap; use backend: pybullet for physics.
 #   python -m dreps_gym train configs/bottles.yaml --strategy dreps --seed 0
+#   python -m dreps_gym compare configs/bottles.yaml --seeds 50        # ~1 min on 2 cores (REPS family, CMA-ES,
+#       random); --with-sb3 adds PPO, SAC, TD3, A2C: over an hour
 name: bottles
 description: "Paper Sec. III-B, eq. (14): WAM bottle avoidance with the crossing penalty, REPS vs nDREPS vs DREPS"
 # The bottles stand at 42 % and 58 % of the start-goal line (the env's default is 30 % / 70 %): close
@@ -25,7 +27,8 @@ strategies:
   ndreps: {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 3, n_high: 0}
   # DREPS: up to 4 repulsive clusters (chosen by the 2-means), 1 attractive
   dreps:  {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
-  # Baselines on the same env id, rollout budget and seeds (python -m dreps_gym compare CONFIG)
+  # Baselines on the same env id, rollout budget and seeds; compare runs the SB3 agents only with
+  # --with-sb3 or --strategy NAME
   cmaes:  {}          # pycma, population = n_rollouts, sigma0 and shape from init_std
   random: {}          # random search from the initial distribution; the mean is the best theta so far
   ppo:    {}          # SB3 agents: one step = one rollout; see trainers/baselines.py for their settings

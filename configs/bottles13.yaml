@@ -4,6 +4,8 @@
 # Fig. 10), which is why the paper moved to eq. (14). Success: no bottle knocked, i.e. R > -1.
 # N = 50 rollouts per update, 100 updates, 50 experiments, same algorithm parameters as the 2-D task.
 #   python -m dreps_gym train configs/bottles13.yaml --strategy dreps --seed 0
+#   python -m dreps_gym compare configs/bottles13.yaml --seeds 50      # ~1 min on 2 cores (REPS family, CMA-ES,
+#       random); --with-sb3 adds PPO, SAC, TD3, A2C: over an hour
 name: bottles13
 description: "Paper Sec. III-B, eq. (13): WAM bottle avoidance, bottles and length only (Fig. 9)"
 # The bottles stand at 42 % and 58 % of the start-goal line (the env's default is 30 % / 70 %): close
@@ -21,7 +23,8 @@ strategies:
   reps:   {epsilon: 0.5, n_reuse: 200}
   ndreps: {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 3, n_high: 0}
   dreps:  {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
-  # Baselines on the same env id, rollout budget and seeds (python -m dreps_gym compare CONFIG)
+  # Baselines on the same env id, rollout budget and seeds; compare runs the SB3 agents only with
+  # --with-sb3 or --strategy NAME
   cmaes:  {}          # pycma, population = n_rollouts, sigma0 and shape from init_std
   random: {}          # random search from the initial distribution; the mean is the best theta so far
   ppo:    {}          # SB3 agents: one step = one rollout; see trainers/baselines.py for their settings

@@ -9,6 +9,8 @@
 # Measured (benchmarks/bench_circle.py, 10 seeds): after 30 updates both cut the cost of the policy mean by
 # 53 % (0.0242 -> 0.0114) and end within 0.1 % of each other.
 #   python -m dreps_gym train configs/circle.yaml --strategy dreps --seed 0
+#   python -m dreps_gym compare configs/circle.yaml --seeds 50         # ~1 min on 2 cores (REPS family, CMA-ES,
+#       random); --with-sb3 adds the SB3 agents: far longer (84-D actions), run them with few seeds
 #   python benchmarks/bench_circle.py            # REPS vs DREPS on this config, and rollout speed
 name: circle
 description: "Paper Sec. III-C, Fig. 12: WAM wrist circle, 84 DMP parameters, REPS vs DREPS (uni-modal)"
@@ -21,7 +23,8 @@ threshold: null       # no success threshold: the paper compares learning curves
 strategies:
   reps:  {epsilon: 0.5, n_reuse: 200}
   dreps: {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
-  # Baselines on the same env id, rollout budget and seeds (python -m dreps_gym compare CONFIG)
+  # Baselines on the same env id, rollout budget and seeds; compare runs the SB3 agents only with
+  # --with-sb3 or --strategy NAME
   cmaes:  {}          # pycma, population = n_rollouts, sigma0 and shape from init_std
   random: {}          # random search from the initial distribution; the mean is the best theta so far
   ppo:    {}          # SB3 agents: one step = one rollout; see trainers/baselines.py for their settings

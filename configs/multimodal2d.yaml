@@ -2,6 +2,8 @@
 # triangle of radius 1.5, reward ≈ -10.98 at each. N = 100 rollouts per update, up to 400 reused,
 # initial policy N(0, I), epsilon = 0.5, xi = 5, chi = 2 epsilon.
 #   python -m dreps_gym train configs/multimodal2d.yaml --strategy dreps --seed 0
+#   python -m dreps_gym compare configs/multimodal2d.yaml --seeds 50   # ~15 s on 2 cores (REPS family, CMA-ES,
+#       random); --with-sb3 adds PPO, SAC, TD3, A2C: ~70 min (SAC and TD3 ~30 min each)
 name: multimodal2d
 description: "Paper Sec. IV-A: 2-D multi-modal reward, REPS vs nDREPS vs DREPS"
 env: {id: dreps_gym/Multimodal2D-v0, kwargs: {}}
@@ -16,7 +18,8 @@ strategies:
   ndreps: {epsilon: 0.5, n_reuse: 400, xi: 5.0, n_low: 3, n_high: 0}
   # DREPS: up to 4 repulsive clusters (chosen by the 2-means), 1 attractive, chi = 2 epsilon
   dreps:  {epsilon: 0.5, n_reuse: 400, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
-  # Baselines on the same env id, rollout budget and seeds (python -m dreps_gym compare CONFIG)
+  # Baselines on the same env id, rollout budget and seeds; compare runs the SB3 agents only with
+  # --with-sb3 or --strategy NAME
   cmaes:  {}          # pycma, population = n_rollouts, sigma0 and shape from init_std
   random: {}          # random search from the initial distribution; the mean is the best theta so far
   ppo:    {}          # SB3 agents: one step = one rollout; see trainers/baselines.py for their settings

@@ -60,10 +60,10 @@ Unknown or invalid keys are rejected with a message naming the key.
 """
 
 COMPARE_EPILOG = """\
-Expected wall time on 2 cores (REPS family + CMA-ES + random, the default):
-  multimodal2d --seeds 50: ~2 min; bottles / bottles13 --seeds 50: ~10 min; circle --seeds 50: ~15 min.
-  --with-sb3 adds PPO, SAC, TD3 and A2C: over an hour for bottles --seeds 50 (SAC and TD3 dominate).
-  --quick (2 seeds, 4 updates): well under a minute.
+Expected wall time with 2 jobs on 2 cores, --seeds 50, the default strategies (README's Results):
+  multimodal2d ~15 s; bottles, bottles13 ~1 min; circle ~1 min.
+  --with-sb3 adds PPO, SAC, TD3 and A2C: ~70 min for multimodal2d (SAC and TD3 ~30 min each) and over
+  an hour for bottles. --quick (at most 2 seeds, 4 updates): seconds plus worker start-up.
 
 Re-running into a folder that holds results is refused: --resume skips the runs already in
 curves.csv and redoes the others (failed or interrupted ones), --overwrite deletes the old outputs.

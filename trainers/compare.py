@@ -128,14 +128,24 @@ def run_job(
     warm_up()
     from trainers.baselines import SB3_AGENTS
 
-    params = dict(config["strategies"].get(strategy, {}))
+    job = _Job(config, strategy, seed, tb_dir, dict(config["strategies"].get(strategy, {})), options)
     started = time.perf_counter()
-    if strategy in SB3_AGENTS:
-        result = _train_sb3(config, strategy, seed, tb_dir, params, options)
-    else:
-        result = _train_episodic(config, strategy, seed, tb_dir, params, options)
+    result = _train_sb3(job) if strategy in SB3_AGENTS else _train_episodic(job)
     result.wall_seconds = time.perf_counter() - started
     return result
+
+
+@dataclass
+class _Job:
+    config: Mapping[str, Any]
+    strategy: str
+    seed: int
+    tb_dir: str | None
+    params: dict[str, Any]
+    options: JobOptions
+
+    def fields(self) -> tuple[Mapping[str, Any], str, int, str | None, dict[str, Any], JobOptions]:
+        return self.config, self.strategy, self.seed, self.tb_dir, self.params, self.options
 
 
 def _trace_callback(n_rollouts: int, first_dump: bool) -> Any:
@@ -183,14 +193,8 @@ def _run_dir(model: Any) -> Path | None:
     return Path(folder) if folder else None
 
 
-def _train_episodic(
-    config: Mapping[str, Any],
-    strategy: str,
-    seed: int,
-    tb_dir: str | None,
-    params: dict[str, Any],
-    options: JobOptions,
-) -> RunResult:
+def _train_episodic(job: _Job) -> RunResult:
+    config, strategy, seed, tb_dir, params, options = job.fields()
     from trainers.trainer import EpisodicTrainer, importable_id
 
     model = EpisodicTrainer(
@@ -257,15 +261,9 @@ def _FunctionOnRollout(function: Any) -> Any:  # noqa: N802  (a class factory, n
     return OnRollout()
 
 
-def _train_sb3(
-    config: Mapping[str, Any],
-    strategy: str,
-    seed: int,
-    tb_dir: str | None,
-    params: dict[str, Any],
-    options: JobOptions,
-) -> RunResult:
+def _train_sb3(job: _Job) -> RunResult:
     """An SB3 agent on the same env and budget; update 0 is the shared initial policy mean's reward."""
+    config, strategy, seed, tb_dir, params, options = job.fields()
     from trainers.baselines import train_agent
 
     n_rollouts = config["n_rollouts"]
@@ -568,13 +566,6 @@ def _append_locked(path: Path, rows: list[list[Any]], header: Sequence[str] | No
             os.fsync(handle.fileno())
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-def write_curves_csv(results: Iterable[RunResult], path: Path) -> None:
-    """Write ``results`` as a fresh ``curves.csv`` (the runner appends run by run instead)."""
-    path.unlink(missing_ok=True)
-    for result in results:
-        _append_locked(path, _curve_rows(result), header=CSV_COLUMNS)
 
 
 def _write_atomic(path: Path, text: str) -> None:
