@@ -147,3 +147,6 @@ def test_resume_skips_finished_runs_and_a_used_folder_is_refused(tmp_path: Path)
     assert {r["strategy"] for r in read_rows(tmp_path / "curves.csv")} == {"reps"}
     with pytest.raises(ValueError, match="different 'updates'"):
         compare({**config, "updates": 3}, tmp_path, jobs=1, progress=False, resume=True)
+    changed = {**config, "strategies": {"reps": {"epsilon": 0.3}, "random": {}}}
+    with pytest.raises(ValueError, match=r"different 'strategies\.reps'"):
+        compare(changed, tmp_path, jobs=1, progress=False, resume=True)

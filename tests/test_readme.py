@@ -3,7 +3,7 @@ budgets, the way pycma and COCO execute their docstring examples.
 
 A block preceded by ``<!-- readme-test: skip (reason) -->`` is left out; everything else runs, new blocks
 included. Shrinking: Python blocks get ``total_timesteps`` of one batch and loops of two turns; commands get
-``--quick --seeds 1`` (compare), ``--total-timesteps 1`` (train: one batch), and a compare naming no
+``--quick --seeds 1 --jobs 1`` (compare), ``--total-timesteps 1`` (train: one batch), and a compare naming no
 strategy runs REPS and DREPS only. Everything runs in one temporary folder, in README order, as a user
 following it would (so a ``plot`` of an earlier ``compare`` folder works).
 """
@@ -64,7 +64,15 @@ def cli_commands(code: str) -> list[list[str]]:
 def shrink_command(args: list[str]) -> list[str]:
     args = list(args)
     if args[:1] == ["compare"]:
-        args = [*_drop_option(args, "--seeds"), "--quick", "--seeds", "1", "--no-progress"]
+        args = [
+            *_drop_option(_drop_option(args, "--seeds"), "--jobs"),
+            "--quick",
+            "--seeds",
+            "1",
+            "--jobs",
+            "1",
+        ]
+        args.append("--no-progress")
         if "--strategy" not in args and "--with-sb3" not in args:
             args += TWO_STRATEGIES
     if args[:1] == ["train"]:
@@ -89,7 +97,17 @@ def test_the_extractor_honours_the_skip_marker() -> None:
     text = f"a\n```python\nx = 1\n```\n{marker}\n```bash\npython -m dreps_gym x\n```\n"
     assert readme_blocks(text) == [("python", "x = 1")]
     shrunk = shrink_command(["compare", "c.yaml", "--seeds", "50"])
-    assert shrunk == ["compare", "c.yaml", "--quick", "--seeds", "1", "--no-progress", *TWO_STRATEGIES]
+    assert shrunk == [
+        "compare",
+        "c.yaml",
+        "--quick",
+        "--seeds",
+        "1",
+        "--jobs",
+        "1",
+        "--no-progress",
+        *TWO_STRATEGIES,
+    ]
     assert cli_commands("python -m dreps_gym train c.yaml \\\n  --seed 0   # comment") == [
         ["train", "c.yaml", "--seed", "0"]
     ]

@@ -25,6 +25,7 @@ Jobs run in worker processes owned by the runner (``backend="local"``), which it
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import fcntl
 import io
@@ -107,8 +108,10 @@ class JobOptions:
 # ---------------------------------------------------------------------------------------------- one job
 def warm_up() -> None:
     """Import what a job needs, so a worker's start-up is not charged to its first run's wall time."""
-    import cma  # noqa: F401  (imported by CMA-ES at its first ask: seconds, under load)
     import stable_baselines3  # noqa: F401
+
+    with contextlib.suppress(ImportError):  # CMA-ES imports it at its first ask: seconds, under load
+        import cma  # noqa: F401
 
     import trainers.baselines
     import trainers.trainer  # noqa: F401
@@ -409,7 +412,20 @@ def _check_strategies(config: Mapping[str, Any], strategies: Iterable[str] | Non
 
 
 def _run_record(config: Mapping[str, Any]) -> dict[str, Any]:
-    return {"name": config["name"], **{key: config.get(key) for key in _RUN_KEYS}}
+    record = {"name": config["name"], **{key: config.get(key) for key in _RUN_KEYS}}
+    return {**record, "strategies": dict(config["strategies"])}
+
+
+def _changed_key(before: Mapping[str, Any], now: Mapping[str, Any]) -> str | None:
+    """The first setting a resumed folder was run with that the config now changes, if any."""
+    changed = [key for key in _RUN_KEYS if before.get(key) != now[key]]
+    old = before.get("strategies") or {}
+    changed += [
+        f"strategies.{name}"
+        for name in now["strategies"]
+        if name in old and old[name] != now["strategies"][name]
+    ]
+    return changed[0] if changed else None
 
 
 def _prepare_out(out: Path, config: Mapping[str, Any], resume: bool, overwrite: bool) -> set[tuple[str, int]]:
@@ -431,9 +447,10 @@ def _prepare_out(out: Path, config: Mapping[str, Any], resume: bool, overwrite: 
     meta = out / "run.json"
     if resume and meta.is_file():
         before = json.loads(meta.read_text(encoding="utf-8"))
-        changed = [key for key in _RUN_KEYS if before.get(key) != record[key]]
+        changed = _changed_key(before, json.loads(json.dumps(record)))  # as JSON: tuples become lists
         if changed:
-            raise ValueError(f"resume: {out} was run with a different {changed[0]!r}; use another --out")
+            raise ValueError(f"resume: {out} was run with a different {changed!r}; use another --out")
+        record["strategies"] = {**before.get("strategies", {}), **record["strategies"]}  # keep the others'
     record["optimum"] = env_optimum(config)
     meta.write_text(json.dumps(record, indent=1), encoding="utf-8")
     csv_path = out / "curves.csv"
@@ -482,16 +499,16 @@ class _Runner:
         rollouts_per_job = self.config["n_rollouts"] * self.config["updates"]
         bar = _progress_bar(len(tasks) * rollouts_per_job, self.progress)
         self.missing = list(tasks)
+        outcomes = pool.run([(self.config, name, seed, self.tb_dir) for name, seed in tasks], job_timeout)
         try:
-            for task, outcome in pool.run(
-                [(self.config, name, seed, self.tb_dir) for name, seed in tasks], job_timeout
-            ):
+            for task, outcome in outcomes:
                 self.missing.remove((task[1], task[2]))
                 self._record(outcome)
                 if bar is not None:
                     bar.update(rollouts_per_job)
                     bar.set_postfix_str(f"{len(self.results)} done, {len(self.failures)} failed")
         finally:
+            outcomes.close()  # stops the workers now, also when the interrupt came while recording
             if bar is not None:
                 bar.close()
 
