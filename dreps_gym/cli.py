@@ -21,20 +21,17 @@ from typing import Any
 #: Sub-commands defined in their own modules: (name, module with add_arguments/run, one-line help).
 COMMANDS: tuple[tuple[str, str, str], ...] = ()
 
-#: The strategy names of the registry and the baselines, for ``--help`` (checked by the tests).
-STRATEGY_NAMES = "reps, ndreps (alias nreps), dreps, cmaes, random; SB3 agents: ppo, sac, td3, a2c"
-
-DESCRIPTION = f"""\
+DESCRIPTION = """\
 dreps-gym: REPS, nDREPS and DREPS episodic policy search on Gymnasium tasks.
 
 Commands:
   train CONFIG     train the strategies of a YAML config, save each model, print its result
-  compare CONFIG   every strategy of a config x seeds in parallel: TensorBoard logs, curves.csv,
-                   curves.png (median + IQR) and summary.md (successes, final rewards, wall time)
+  compare CONFIG   the strategies of a config x seeds in parallel (SB3 agents opt-in): TensorBoard
+                   logs, curves.csv, curves.png (median + IQR), summary.md (successes, rewards, time)
   plot RUN_DIR     re-draw the curves of finished compare folders (no re-run)
   validate CONFIG  check a config and print what it would run
 
-Strategies: {STRATEGY_NAMES} (case-insensitive).
+Strategies: {strategies} (case-insensitive).
 
 A train run writes OUT/<config name>/<strategy>_seed<N>_<k>/ holding the TensorBoard event file,
 model.zip and curve.png (k counts repeated runs; SB3 agents too). Watch them with:
@@ -104,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser (``python -m dreps_gym --help``)."""
     parser = argparse.ArgumentParser(
         prog="dreps-gym",
-        description=DESCRIPTION,
+        description=DESCRIPTION.format(strategies=strategy_names()),
         epilog=CONFIG_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -125,13 +122,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def strategy_names() -> str:
+    """The registry's strategies and the baselines' agents, as ``--help`` lists them."""
+    try:
+        from trainers.baselines import SB3_AGENTS
+        from trainers.strategies import STRATEGIES
+    except ImportError as err:  # the help still prints; the command will give the install hint
+        return f"(unavailable: {err})"
+    return f"{', '.join(STRATEGIES)}; SB3 agents: {', '.join(SB3_AGENTS)}"
+
+
 def _strategy_option(parser: argparse.ArgumentParser, text: str) -> None:
     parser.add_argument(
         "--strategy",
         action="append",
         metavar="S",
         type=str.lower,
-        help=f"{text} (repeatable, case-insensitive; {STRATEGY_NAMES})",
+        help=f"{text} (repeatable, case-insensitive; {strategy_names()})",
     )
 
 
