@@ -27,11 +27,15 @@ def run(name: str, dim: int, seed: int, updates: int = 10, n: int = 20, **params
 
 @pytest.mark.parametrize("key", sorted(GOLDEN))
 def test_paper_variant_reproduces_main(key: str) -> None:
-    """Policies after 10 updates captured before ``variant`` existed, reproduced to 1e-12."""
+    """Policies after 10 updates captured before ``variant`` existed, reproduced to 1e-9.
+
+    Not to the last bit: the reliability fixes of issue 10 (the KL interpolation lands strictly under
+    the bound, scale-aware eigenvalue floors) move the paper's numbers by up to ~1e-10 after 10 updates.
+    """
     task, name, seed = key.split("/")
     strategy = run(name, int(task.rstrip("d")), int(seed), variant="paper")
-    np.testing.assert_allclose(strategy.mean, GOLDEN[key]["mean"], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(strategy.cov, GOLDEN[key]["cov"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(strategy.mean, GOLDEN[key]["mean"], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(strategy.cov, GOLDEN[key]["cov"], rtol=1e-9, atol=1e-9)
 
 
 def weighted_batch(seed: int = 0, n: int = 40, dim: int = 4) -> tuple[np.ndarray, np.ndarray, Gaussian]:
