@@ -20,7 +20,7 @@ strategies:
   dreps:  {epsilon: 0.5, n_reuse: 400, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
   # Baselines on the same env id, rollout budget and seeds; compare runs the SB3 agents only with
   # --with-sb3 or --strategy NAME
-  cmaes:  {}          # pycma, population = n_rollouts, sigma0 and shape from init_std
+  cmaes:  {}          # pycma, default population 4 + 3 ln D (popsize: N for N), sigma0 and shape from init_std
   random: {}          # random search from the initial distribution; the mean is the best theta so far
   ppo:    {}          # SB3 agents: one step = one rollout; see trainers/baselines.py for their settings
   sac:    {}

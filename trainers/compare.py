@@ -220,7 +220,7 @@ def _train_episodic(job: _Job) -> RunResult:
 
     def record(locals_: dict[str, Any]) -> None:
         # the reward of the mean of the policy that drew this batch, i.e. after the previous update
-        before = model.num_timesteps - model.n_rollouts
+        before = model.num_timesteps - model.rollouts_per_update
         curve.append((before, float(locals_["policy_mean_reward"]), int(previous[0]), float(previous[1])))
         previous[:] = [trace.env_steps, trace.elapsed()]
 
