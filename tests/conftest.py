@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
+# The core's small dense solves gain nothing from BLAS threads and lose a lot to their contention on a
+# 2-core machine (measured 3-8x slower); set before numpy is imported, inherited by worker processes.
+for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_threads, "1")
+
 import warnings
 
 import gymnasium as gym

@@ -560,6 +560,7 @@ class EpisodicTrainer:
         update_ms = 1e3 * (time.perf_counter() - t_tell)
         self._n_updates += 1
         self.last_info, self.last_policy_mean_reward = info, mean_reward
+        self._show_policy(info)
         self._record(rewards, info, mean_reward, old_mean, old_cov, update_ms, time.perf_counter() - t_start)
         callback.update_locals({"info": info, "strategy_info": info, "policy_mean_reward": mean_reward})
         callback.on_rollout_end()
@@ -569,6 +570,16 @@ class EpisodicTrainer:
         else:
             self._undumped_step = self.num_timesteps
         return True
+
+    def _show_policy(self, info: Mapping[str, Any]) -> None:
+        """Hand a rendering env the new policy and this update's clusters (DREPS' ``clusters_low`` /
+        ``clusters_high``), so ``render()`` shows what the last update saw; free when nothing renders."""
+        env = self._batch_env.unwrapped if self._batch_env is not None else None
+        if env is None or getattr(env, "render_mode", None) is None or not hasattr(env, "set_render_policy"):
+            return
+        env.set_render_policy(
+            self.strategy.mean, self.strategy.cov, info.get("clusters_low", ()), info.get("clusters_high", ())
+        )
 
     # ------------------------------------------------------------------ evaluation paths
     def _evaluate(self, thetas: np.ndarray) -> tuple[np.ndarray, list[dict[str, Any]]]:
