@@ -22,3 +22,26 @@ def register_envs() -> None:
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry_point)
+    register_wrapped_envs()
+
+
+#: Step-based Gymnasium tasks as parameter-space episodic envs (:mod:`envs.wrappers`): the generic id takes
+#: ``env_id=`` and the wrapper's options; the named ids fix the task and a linear policy.
+WRAPPED_TASKS: dict[str, str] = {
+    "Pendulum-v1": "dreps_gym/Pendulum-linear-v0",
+    "MountainCarContinuous-v0": "dreps_gym/MountainCarContinuous-linear-v0",
+    "Swimmer-v5": "dreps_gym/Swimmer-linear-v0",  # these three need the mujoco extra
+    "Hopper-v5": "dreps_gym/Hopper-linear-v0",
+    "HalfCheetah-v5": "dreps_gym/HalfCheetah-linear-v0",
+}
+
+
+def register_wrapped_envs() -> None:
+    """Register ``dreps_gym/Episodic-v0`` and one linear-policy id per task of :data:`WRAPPED_TASKS`."""
+    if "dreps_gym/Episodic-v0" not in gym.registry:
+        gym.register(id="dreps_gym/Episodic-v0", entry_point="envs.wrappers:make_episodic")
+    for task, env_id in WRAPPED_TASKS.items():
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id, entry_point="envs.wrappers:make_episodic", kwargs={"env_id": task, "policy": "linear"}
+            )

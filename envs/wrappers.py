@@ -1,0 +1,369 @@
+"""Any step-based Gymnasium env as a parameter-space episodic env (DESIGN §7): one step = whole episodes.
+
+``gym.make("dreps_gym/Episodic-v0", env_id="Swimmer-v5", policy="linear")`` or
+``EpisodicWrapper(gym.make("Pendulum-v1"), policy="rbf")`` gives an env whose action is the parameter
+vector θ of a policy (:mod:`envs.policies`), whose ``step(θ)`` runs ``n_episodes`` whole episodes of the
+underlying env with that policy and returns their mean undiscounted return, ``terminated=True``. So every
+strategy of the project (REPS, DREPS, CMA-ES, ...) and the trainer work on ordinary control tasks.
+
+Seeds. ``reset(seed=s)`` seeds the wrapper's ``np_random``; every batch (one ``step`` or one
+:meth:`EpisodicWrapper.evaluate_batch`) then draws its episode seeds from it, and each episode starts
+with ``inner_env.reset(seed=episode_seed)``. The same seed therefore gives the same returns, and the
+episode seeds do not depend on how the batch is executed (in-process, sync or async vector env).
+By default all rows of a batch share the same ``n_episodes`` episode seeds (common random numbers): the
+strategies rank the rows of a batch against each other, and with shared start states a difference in
+return comes from θ, not from a luckier start, which lowers the variance of the ranking (ARS evaluates
+its ± perturbation pairs the same way for the same reason). Successive batches get fresh seeds, so no
+policy is tuned to one start state. ``common_random_numbers=False`` gives every row its own seeds.
+
+Observation normalisation (ARS V2, Mania et al. 2018): the ``linear`` policy sees
+``(obs − μ) / σ`` with μ, σ the running mean and standard deviation of every state visited so far. The
+statistics are frozen during a batch (so all rows see the same policy map and the result is independent
+of execution order) and updated afterwards from the batch's states, merged in row order.
+:meth:`EpisodicWrapper.get_normalizer_state` / :meth:`EpisodicWrapper.set_normalizer_state` save and
+restore them exactly; set :attr:`EpisodicWrapper.update_normalizer` to False to evaluate without changing
+them.
+
+Batched evaluation: with ``vectorization_mode="sync"`` or ``"async"`` the wrapper builds a Gymnasium vector
+env (``gym.make_vec``) of ``num_workers`` copies of the underlying env, each wrapped in a small
+:class:`RolloutWorker` that runs whole episodes locally: rows are handed out one per worker per round
+(``set_attr`` + ``call``), so the only traffic is θ in and the return out, never one message per env step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from envs.episodic import BatchInfo, EpisodicEnv
+from envs.policies import Policy, default_horizon, make_policy
+
+VECTORIZATION_MODES = (None, "sync", "async")
+_SEED_HIGH = 2**31 - 1
+MUJOCO_HINT = "the MuJoCo tasks need the mujoco extra: pip install 'dreps-gym[mujoco]'"
+
+
+# ---------------------------------------------------------------------------------------------- normaliser
+class RunningNormalizer:
+    """Running mean and variance of observations (count, mean, M2), merged with Chan et al.'s formula."""
+
+    def __init__(self, dim: int) -> None:
+        self.count = 0.0
+        self.mean = np.zeros(dim)
+        self.m2 = np.zeros(dim)
+
+    def scale(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(μ, σ)`` to normalise with; σ = 1 where the variance is (nearly) zero, as in ARS."""
+        if self.count < 2:
+            return np.zeros_like(self.mean), np.ones_like(self.mean)
+        std = np.sqrt(self.m2 / self.count)
+        return self.mean.copy(), np.where(std < 1e-8, 1.0, std)
+
+    def merge(self, count: float, mean: np.ndarray, m2: np.ndarray) -> None:
+        """Add the statistics of another set of observations."""
+        if count <= 0:
+            return
+        total = self.count + count
+        delta = mean - self.mean
+        self.mean = self.mean + delta * (count / total)
+        self.m2 = self.m2 + m2 + delta**2 * (self.count * count / total)
+        self.count = total
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        return {"count": np.array(self.count), "mean": self.mean.copy(), "m2": self.m2.copy()}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        try:
+            count = float(np.asarray(state["count"]))
+            mean = np.array(state["mean"], dtype=np.float64)
+            m2 = np.array(state["m2"], dtype=np.float64)
+        except (KeyError, TypeError) as err:
+            raise ValueError(f"normalizer state must map count, mean and m2 to numbers: {err}") from None
+        if mean.shape != self.mean.shape or m2.shape != self.mean.shape:
+            raise ValueError(f"normalizer state: mean and m2 must have shape {self.mean.shape}")
+        if not (np.isfinite(count) and count >= 0 and np.all(np.isfinite(mean)) and np.all(m2 >= 0)):
+            raise ValueError("normalizer state: count must be >= 0, mean finite and m2 finite and >= 0")
+        self.count, self.mean, self.m2 = count, mean, m2
+
+
+# ---------------------------------------------------------------------------------------------- episodes
+@dataclass(frozen=True)
+class RolloutResult:
+    """Mean return of one θ over its episodes, env steps used, and the visited states' statistics."""
+
+    mean_return: float
+    env_steps: int
+    obs_count: float
+    obs_mean: np.ndarray
+    obs_m2: np.ndarray
+
+
+def run_episodes(
+    env: gym.Env,
+    act: Callable[[np.ndarray, int], np.ndarray],
+    seeds: Sequence[int],
+    max_steps: int,
+) -> RolloutResult:
+    """Run one episode per seed with ``act(obs, t)``; undiscounted returns, at most ``max_steps`` each.
+
+    This is the only episode loop of the project: the in-process path, the vector-env workers and the
+    hand-off to other controllers (the ARS baseline's deterministic policy) all use it.
+    """
+    returns, steps, visited = [], 0, []
+    for seed in seeds:
+        obs, _ = env.reset(seed=int(seed))
+        total, t, done = 0.0, 0, False
+        states = [np.asarray(obs, dtype=np.float64)]
+        while not done and t < max_steps:
+            obs, reward, terminated, truncated, _ = env.step(act(states[-1], t))
+            total += float(reward)
+            t += 1
+            done = terminated or truncated
+            states.append(np.asarray(obs, dtype=np.float64))
+        if not np.isfinite(total):
+            raise RuntimeError(f"the episode with seed {seed} returned a non-finite return {total}")
+        returns.append(total)
+        steps += t
+        visited.append(np.stack(states))
+    states_all = np.concatenate(visited)
+    mean = states_all.mean(axis=0)
+    return RolloutResult(
+        float(np.mean(returns)), steps, float(len(states_all)), mean, ((states_all - mean) ** 2).sum(axis=0)
+    )
+
+
+def policy_controller(
+    policy: Policy, theta: np.ndarray, scale: tuple[np.ndarray, np.ndarray]
+) -> Callable[[np.ndarray, int], np.ndarray]:
+    """``act(obs, t)`` of ``policy`` at ``θ``, normalising observations with ``scale = (μ, σ)``."""
+    state = policy.start(theta)
+    mu, sigma = scale
+    if policy.uses_observations:
+        return lambda obs, t: policy.act(state, (obs - mu) / sigma, t)
+    return lambda obs, t: policy.act(state, obs, t)
+
+
+class RolloutWorker(gym.Wrapper):
+    """Runs whole episodes inside a vector env's sub-process: set ``policy`` once, ``job`` per round."""
+
+    policy: Policy | None = None
+    max_steps: int = 0
+    job: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
+
+    def run_job(self) -> RolloutResult | None:
+        if self.job is None:
+            return None
+        assert self.policy is not None
+        theta, seeds, scale = self.job
+        self.job = None
+        return run_episodes(self.env, policy_controller(self.policy, theta, scale), seeds, self.max_steps)
+
+
+# ---------------------------------------------------------------------------------------------- the env
+class EpisodicWrapper(EpisodicEnv):
+    """A step-based env with a Box action space and a 1-D Box observation as a θ -> return env.
+
+    :param env: the underlying env (an instance, or an id for ``gym.make``).
+    :param policy: ``"linear"``, ``"rbf"`` (RBF in time), ``"dmp"`` or a callable ``fn(θ, obs) -> action``
+        (then give ``n_params``); see :mod:`envs.policies` for the parameter counts.
+    :param env_kwargs: keyword arguments for ``gym.make`` when ``env`` is an id.
+    :param n_episodes: episodes per θ; the reward is their mean return.
+    :param param_bound: θ lives in the Box ``[-param_bound, param_bound]^D`` (SB3 needs finite bounds).
+    :param n_basis: basis functions per action dimension of the time-based policies.
+    :param max_episode_steps: cap per episode; defaults to the env's time limit (one of them must exist).
+    :param common_random_numbers: all rows of a batch share their episode seeds (see the module doc).
+    :param normalize_observations: the ``linear`` policy normalises observations (ARS V2); False = raw.
+    :param vectorization_mode: None (in-process), ``"sync"`` or ``"async"`` (``gym.make_vec``).
+    :param num_workers: sub-envs of the vector env.
+    :param progress_bar: show a tqdm bar over each batch's rollouts.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 1}
+
+    def __init__(
+        self,
+        env: gym.Env | str,
+        policy: str | Callable[[np.ndarray, np.ndarray], Any] = "linear",
+        *,
+        env_kwargs: dict[str, Any] | None = None,
+        n_episodes: int = 1,
+        param_bound: float = 10.0,
+        n_basis: int = 10,
+        n_params: int | None = None,
+        max_episode_steps: int | None = None,
+        common_random_numbers: bool = True,
+        normalize_observations: bool = True,
+        vectorization_mode: str | None = None,
+        num_workers: int = 2,
+        progress_bar: bool = False,
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__(render_mode=render_mode)
+        _check_options(n_episodes, param_bound, vectorization_mode, num_workers)
+        self.env_kwargs = dict(env_kwargs or {})
+        self.inner = _make_inner(env, self.env_kwargs)
+        self.inner_spec = self.inner.spec
+        _check_spaces(self.inner)
+        self.max_steps = _max_steps(self.inner, max_episode_steps)
+        obs_dim = int(self.inner.observation_space.shape[0])
+        act_space = self.inner.action_space
+        horizon = self.max_steps if policy in ("rbf", "dmp") else 2
+        self.policy = make_policy(policy, obs_dim, act_space.low, act_space.high, horizon, n_basis, n_params)
+        self.action_space = spaces.Box(-param_bound, param_bound, shape=(self.policy.n_params,), dtype=np.float64)
+        self.n_episodes = int(n_episodes)
+        self.common_random_numbers = bool(common_random_numbers)
+        self.normalize_observations = bool(normalize_observations) and self.policy.uses_observations
+        self.normalizer = RunningNormalizer(obs_dim)
+        #: Update the normaliser from each batch's states (False: evaluate without changing it).
+        self.update_normalizer = self.normalize_observations
+        self.vectorization_mode, self.num_workers = vectorization_mode, int(num_workers)
+        self.progress_bar = bool(progress_bar)
+        self._vector_env: gym.vector.VectorEnv | None = None
+
+    # ------------------------------------------------------------------ normaliser persistence
+    def get_normalizer_state(self) -> dict[str, np.ndarray]:
+        """Arrays ``count`` (0-d), ``mean``, ``m2`` of the running observation statistics (copy)."""
+        return self.normalizer.get_state()
+
+    def set_normalizer_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`get_normalizer_state` returned (exactly: no re-computation)."""
+        self.normalizer.set_state(state)
+
+    def observation_scale(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(μ, σ)`` the policy divides observations by now (identity when normalisation is off)."""
+        if not self.normalize_observations:
+            dim = self.normalizer.mean.shape
+            return np.zeros(dim), np.ones(dim)
+        return self.normalizer.scale()
+
+    # ------------------------------------------------------------------ evaluation
+    def episode_seeds(self, n_rows: int) -> np.ndarray:
+        """``(n_rows, n_episodes)`` episode seeds of the next batch, drawn from ``np_random``."""
+        if self.common_random_numbers:
+            shared = self.np_random.integers(0, _SEED_HIGH, size=self.n_episodes)
+            return np.broadcast_to(shared, (n_rows, self.n_episodes))
+        return self.np_random.integers(0, _SEED_HIGH, size=(n_rows, self.n_episodes))
+
+    def _evaluate_batch(self, thetas: np.ndarray) -> tuple[np.ndarray, BatchInfo]:
+        seeds = self.episode_seeds(len(thetas))
+        scale = self.observation_scale()
+        jobs = [(theta, row, scale) for theta, row in zip(thetas, seeds, strict=True)]
+        results = self._run_vectorized(jobs) if self.vectorization_mode else self._run_here(jobs)
+        if self.update_normalizer:
+            for result in results:
+                self.normalizer.merge(result.obs_count, result.obs_mean, result.obs_m2)
+        rewards = np.array([r.mean_return for r in results])
+        return rewards, {"env_steps": np.array([r.env_steps for r in results], dtype=np.int64)}
+
+    def evaluate_controller(self, act: Callable[[np.ndarray, int], np.ndarray]) -> tuple[float, int]:
+        """Mean return and env steps of any controller ``act(obs, t)`` on the next batch's episode seeds.
+
+        Baselines whose policy is not a θ of this env (the ARS agent) are scored on the same episodes
+        this way; the normaliser is not touched.
+        """
+        result = run_episodes(self.inner, act, self.episode_seeds(1)[0], self.max_steps)
+        return result.mean_return, result.env_steps
+
+    def _run_here(self, jobs: list[tuple[np.ndarray, np.ndarray, Any]]) -> list[RolloutResult]:
+        out = []
+        for theta, seeds, scale in self._progress(jobs, len(jobs)):
+            out.append(run_episodes(self.inner, policy_controller(self.policy, theta, scale), seeds, self.max_steps))
+        return out
+
+    def _run_vectorized(self, jobs: list[tuple[np.ndarray, np.ndarray, Any]]) -> list[RolloutResult]:
+        vec = self._vector()
+        k = vec.num_envs
+        rounds = [jobs[start : start + k] for start in range(0, len(jobs), k)]
+        out: list[RolloutResult] = []
+        for chunk in self._progress(rounds, len(rounds)):
+            vec.set_attr("job", [*chunk, *([None] * (k - len(chunk)))])
+            out.extend(vec.call("run_job")[: len(chunk)])
+        return out
+
+    def _vector(self) -> gym.vector.VectorEnv:
+        if self._vector_env is None:
+            if self.inner_spec is None:
+                raise ValueError("vectorization_mode needs an env made by gym.make (its spec is copied)")
+            spec_kwargs = {**self.inner_spec.kwargs, **self.env_kwargs}
+            self._vector_env = gym.make_vec(
+                self.inner_spec.id,
+                num_envs=self.num_workers,
+                vectorization_mode=self.vectorization_mode,
+                wrappers=[RolloutWorker],
+                **spec_kwargs,
+            )
+            self._vector_env.set_attr("policy", [self.policy] * self.num_workers)
+            self._vector_env.set_attr("max_steps", [self.max_steps] * self.num_workers)
+        return self._vector_env
+
+    def _progress(self, items: list[Any], total: int) -> Any:
+        if not self.progress_bar:
+            return items
+        from tqdm.auto import tqdm
+
+        return tqdm(items, total=total, desc="rollouts", unit="round" if self.vectorization_mode else "rollout")
+
+    def close(self) -> None:
+        if self._vector_env is not None:
+            self._vector_env.close()
+            self._vector_env = None
+        self.inner.close()
+        super().close()
+
+
+def make_episodic(env_id: str, **kwargs: Any) -> EpisodicWrapper:
+    """Entry point of ``dreps_gym/Episodic-v0``: ``gym.make("dreps_gym/Episodic-v0", env_id=..., ...)``."""
+    if not isinstance(env_id, str):
+        raise TypeError(f"env_id must be a Gymnasium id string, got {type(env_id).__name__}")
+    return EpisodicWrapper(env_id, **kwargs)
+
+
+# ---------------------------------------------------------------------------------------------- checks
+def _make_inner(env: gym.Env | str, env_kwargs: dict[str, Any]) -> gym.Env:
+    if isinstance(env, gym.Env):
+        if env_kwargs:
+            raise ValueError("env_kwargs only apply when env is an id string")
+        return env
+    if not isinstance(env, str):
+        raise TypeError(f"env must be a gymnasium.Env or an id string, got {type(env).__name__}")
+    try:
+        return gym.make(env, **env_kwargs)
+    except gym.error.DependencyNotInstalled as err:
+        raise gym.error.DependencyNotInstalled(f"{err}; {MUJOCO_HINT}") from err
+
+
+def _check_spaces(env: gym.Env) -> None:
+    if not isinstance(env.action_space, spaces.Box):
+        raise ValueError(
+            f"env action_space must be a gymnasium.spaces.Box (continuous actions), got {env.action_space}"
+        )
+    obs_space = env.observation_space
+    if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
+        raise ValueError(f"env observation_space must be a 1-D Box (a flat vector), got {obs_space}")
+
+
+def _max_steps(env: gym.Env, max_episode_steps: int | None) -> int:
+    if max_episode_steps is not None:
+        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+        return max_episode_steps
+    spec_limit = env.spec.max_episode_steps if env.spec is not None else None
+    if spec_limit is None:
+        raise ValueError("env has no time limit: pass max_episode_steps so that no episode can run forever")
+    return default_horizon(spec_limit)
+
+
+def _check_options(n_episodes: int, param_bound: float, mode: str | None, num_workers: int) -> None:
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
+        raise ValueError(f"n_episodes must be a positive integer, got {n_episodes!r}")
+    if isinstance(param_bound, bool) or not isinstance(param_bound, (int, float)) or not 0 < param_bound < np.inf:
+        raise ValueError(f"param_bound must be a finite positive number, got {param_bound!r}")
+    if mode not in VECTORIZATION_MODES:
+        raise ValueError(f"vectorization_mode must be one of {VECTORIZATION_MODES}, got {mode!r}")
+    if isinstance(num_workers, bool) or not isinstance(num_workers, int) or num_workers < 1:
+        raise ValueError(f"num_workers must be a positive integer, got {num_workers!r}")
