@@ -43,5 +43,7 @@ def register_wrapped_envs() -> None:
     for task, env_id in WRAPPED_TASKS.items():
         if env_id not in gym.registry:
             gym.register(
-                id=env_id, entry_point="envs.wrappers:make_episodic", kwargs={"env_id": task, "policy": "linear"}
+                id=env_id,
+                entry_point="envs.wrappers:make_episodic",
+                kwargs={"env_id": task, "policy": "linear"},
             )

@@ -9,9 +9,9 @@ Parameter counts (``obs_dim`` = observation length, ``act_dim`` = action length)
 =====================  ==============================  ===========================================
 policy                 n_params                        action
 =====================  ==============================  ===========================================
-``linear``             ``act_dim * (obs_dim + 1)``     ``clip(W · normalise(obs) + b)``, θ = (W row-major, b)
-``rbf`` (in time)      ``act_dim * n_basis``           ``clip(Φ(t) · w)``, normalised Gaussians over the steps
-``dmp``                ``act_dim * (n_basis + 1)``     ``clip(y(t))``, a DMP from 0 to goal g, θ = (w row-major, g)
+``linear``             ``act_dim * (obs_dim + 1)``     ``clip(W · normalise(obs) + b)``, θ = (W, b)
+``rbf`` (in time)      ``act_dim * n_basis``           ``clip(Φ(t) · w)``, Gaussians over the steps
+``dmp``                ``act_dim * (n_basis + 1)``     ``clip(y(t))``, DMP from 0 to goal g, θ = (w, g)
 callable               given by the user               ``clip(fn(θ, obs))``
 =====================  ==============================  ===========================================
 
@@ -131,7 +131,9 @@ class DMPPolicy(_TrajectoryPolicy):
         self.n_basis = int(n_basis)
         self.n_params = self.act_dim * (self.n_basis + 1)
         # execution time 1 on a grid of horizon - 1 intervals: one DMP sample per env step
-        self.dmp = DMP(self.act_dim, self.n_basis, execution_time=1.0, dt=1.0 / (self.horizon - 1), substeps=2)
+        self.dmp = DMP(
+            self.act_dim, self.n_basis, execution_time=1.0, dt=1.0 / (self.horizon - 1), substeps=2
+        )
         self.weight_scale = self.dmp.alpha_z * self.dmp.beta_z
 
     def trajectory(self, theta: np.ndarray) -> np.ndarray:

@@ -214,7 +214,9 @@ class EpisodicWrapper(EpisodicEnv):
         act_space = self.inner.action_space
         horizon = self.max_steps if policy in ("rbf", "dmp") else 2
         self.policy = make_policy(policy, obs_dim, act_space.low, act_space.high, horizon, n_basis, n_params)
-        self.action_space = spaces.Box(-param_bound, param_bound, shape=(self.policy.n_params,), dtype=np.float64)
+        self.action_space = spaces.Box(
+            -param_bound, param_bound, shape=(self.policy.n_params,), dtype=np.float64
+        )
         self.n_episodes = int(n_episodes)
         self.common_random_numbers = bool(common_random_numbers)
         self.normalize_observations = bool(normalize_observations) and self.policy.uses_observations
@@ -272,7 +274,9 @@ class EpisodicWrapper(EpisodicEnv):
     def _run_here(self, jobs: list[tuple[np.ndarray, np.ndarray, Any]]) -> list[RolloutResult]:
         out = []
         for theta, seeds, scale in self._progress(jobs, len(jobs)):
-            out.append(run_episodes(self.inner, policy_controller(self.policy, theta, scale), seeds, self.max_steps))
+            out.append(
+                run_episodes(self.inner, policy_controller(self.policy, theta, scale), seeds, self.max_steps)
+            )
         return out
 
     def _run_vectorized(self, jobs: list[tuple[np.ndarray, np.ndarray, Any]]) -> list[RolloutResult]:
@@ -306,7 +310,9 @@ class EpisodicWrapper(EpisodicEnv):
             return items
         from tqdm.auto import tqdm
 
-        return tqdm(items, total=total, desc="rollouts", unit="round" if self.vectorization_mode else "rollout")
+        return tqdm(
+            items, total=total, desc="rollouts", unit="round" if self.vectorization_mode else "rollout"
+        )
 
     def close(self) -> None:
         if self._vector_env is not None:
@@ -349,7 +355,7 @@ def _check_spaces(env: gym.Env) -> None:
 
 def _max_steps(env: gym.Env, max_episode_steps: int | None) -> int:
     if max_episode_steps is not None:
-        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1:
+        if not _is_positive_int(max_episode_steps):
             raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
         return max_episode_steps
     spec_limit = env.spec.max_episode_steps if env.spec is not None else None
@@ -359,11 +365,19 @@ def _max_steps(env: gym.Env, max_episode_steps: int | None) -> int:
 
 
 def _check_options(n_episodes: int, param_bound: float, mode: str | None, num_workers: int) -> None:
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
+    if not _is_positive_int(n_episodes):
         raise ValueError(f"n_episodes must be a positive integer, got {n_episodes!r}")
-    if isinstance(param_bound, bool) or not isinstance(param_bound, (int, float)) or not 0 < param_bound < np.inf:
+    if (
+        isinstance(param_bound, bool)
+        or not isinstance(param_bound, (int, float))
+        or not 0 < param_bound < 1e300
+    ):
         raise ValueError(f"param_bound must be a finite positive number, got {param_bound!r}")
     if mode not in VECTORIZATION_MODES:
         raise ValueError(f"vectorization_mode must be one of {VECTORIZATION_MODES}, got {mode!r}")
-    if isinstance(num_workers, bool) or not isinstance(num_workers, int) or num_workers < 1:
+    if not _is_positive_int(num_workers):
         raise ValueError(f"num_workers must be a positive integer, got {num_workers!r}")
+
+
+def _is_positive_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 1

@@ -1,8 +1,15 @@
-"""SB3 agents (PPO, SAC, TD3, A2C) as baselines on the same one-step episodic envs and rollout budget.
+"""SB3 agents (PPO, SAC, TD3, A2C) and sb3-contrib's ARS as baselines on the same envs and rollout budget.
 
 Each SB3 step is one rollout, so an agent with a budget of ``n_rollouts × updates`` timesteps sees exactly
 as many rollouts as REPS or DREPS. After every ``n_rollouts`` timesteps the agent's deterministic action
 (its "policy mean") is evaluated once, giving a learning curve on the same axis as ours.
+
+ARS (Mania, Guy & Recht 2018; ``sb3_contrib.ARS``) is a parameter-space method itself, so it does not act on
+the episodic env: on an :class:`envs.wrappers.EpisodicWrapper` id it trains a linear policy on the
+*underlying* step-based env (observations normalised by ``VecNormalize``, the paper's V2), one update at a
+time, with the same budget counted in episodes. After each block of ``n_rollouts`` training episodes its
+deterministic policy is scored on the wrapper's episode seeds (:meth:`EpisodicWrapper.evaluate_controller`);
+point 0 is its zero initial policy, the same policy as θ = 0 of the wrapper's linear policy.
 
 Importing this module registers the agent names in :data:`trainers.config.EXTRA_STRATEGIES`, so configs
 may list them under ``strategies`` with any keyword the SB3 class accepts. It imports SB3 (and torch) only
@@ -22,15 +29,30 @@ import numpy as np
 import dreps_gym  # noqa: F401  (registers the env ids, also in fresh worker processes)
 from trainers.config import EXTRA_STRATEGIES
 
-#: Agent name -> class name in ``stable_baselines3``.
-SB3_AGENTS: dict[str, str] = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "a2c": "A2C"}
+#: Agent name -> class name in ``stable_baselines3`` (or ``sb3_contrib`` for :data:`CONTRIB_AGENTS`).
+SB3_AGENTS: dict[str, str] = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "a2c": "A2C", "ars": "ARS"}
+CONTRIB_AGENTS = frozenset({"ars"})
+#: ARS' most perturbation directions per update by default (sb3-contrib's default n_delta).
+ARS_MAX_DELTA = 8
+Curve = list[tuple[int, float]]
 
 
 def agent_class(name: str) -> type:
-    """The SB3 algorithm class of an agent name (imports stable-baselines3)."""
+    """The algorithm class of an agent name (imports stable-baselines3, or sb3-contrib for ARS)."""
+    if name in CONTRIB_AGENTS:
+        try:
+            import sb3_contrib
+        except ImportError as err:
+            raise ImportError(f"agent {name!r} needs sb3-contrib: pip install 'dreps-gym[ars]'") from err
+        return getattr(sb3_contrib, SB3_AGENTS[name])
     import stable_baselines3
 
     return getattr(stable_baselines3, SB3_AGENTS[name])
+
+
+def largest_divisor(n: int, at_most: int) -> int:
+    """The largest divisor of ``n`` that is ``<= at_most`` (1 if none larger)."""
+    return max(d for d in range(1, max(1, min(n, at_most)) + 1) if n % d == 0)
 
 
 def agent_defaults(name: str, n_rollouts: int) -> dict[str, Any]:
@@ -40,7 +62,13 @@ def agent_defaults(name: str, n_rollouts: int) -> dict[str, Any]:
     learning after one batch.
     """
     if name == "ppo":
-        return {"n_steps": n_rollouts, "batch_size": max(2, n_rollouts // 4), "n_epochs": 10}
+        # a mini-batch size dividing the rollout buffer: SB3 warns about a truncated last mini-batch otherwise
+        batch = largest_divisor(n_rollouts, max(2, n_rollouts // 4))
+        return {"n_steps": n_rollouts, "batch_size": batch if batch > 1 else n_rollouts, "n_epochs": 10}
+    if name == "ars":
+        # 2 n_delta episodes per update; dividing n_rollouts puts a curve point exactly at every block
+        n_delta = largest_divisor(n_rollouts // 2, ARS_MAX_DELTA) if n_rollouts >= 2 else 1
+        return {"n_delta": n_delta, "policy_kwargs": {"with_bias": True}}
     if name == "a2c":
         return {"n_steps": max(1, min(n_rollouts, 20))}
     return {"learning_starts": n_rollouts}
@@ -67,17 +95,22 @@ def policy_mean_curve(eval_env: gym.Env, every: int) -> Any:
             super().__init__()
             self.eval_env, self.every = eval_env, every
             self.curve: list[tuple[int, float]] = []
+            #: Underlying env steps so far at each curve point (``info["env_steps"]``, else 1 per step).
+            self.env_steps: list[int] = []
+            self._steps = 0
             self._observation, _ = eval_env.reset(seed=0)
 
         def _record(self) -> None:
             action, _ = self.model.predict(self._observation, deterministic=True)
             _, reward, _, _, _ = self.eval_env.step(np.asarray(action, dtype=np.float64))
             self.curve.append((self.num_timesteps, float(reward)))
+            self.env_steps.append(self._steps)
 
         def _on_training_start(self) -> None:
             self._record()  # the initial policy, at 0 rollouts, as for the REPS family
 
         def _on_step(self) -> bool:
+            self._steps += sum(int(info.get("env_steps", 1)) for info in self.locals.get("infos", [{}]))
             if self.num_timesteps % self.every == 0:
                 self._record()
             return True
@@ -95,17 +128,24 @@ def train_agent(
     tensorboard_log: str | None,
     params: Mapping[str, Any],
     save_path: str | Path | None = None,
-) -> list[tuple[int, float]]:
+    with_env_steps: bool = False,
+) -> Curve | list[tuple[int, float, int]]:
     """Train one SB3 agent for ``n_rollouts × updates`` rollouts; return ``[(rollouts, reward of mean)]``.
 
     With ``save_path`` the trained agent is also saved there (SB3's own zip; reload with ``PPO.load``).
+    With ``with_env_steps`` each point is ``(rollouts, reward, underlying env steps so far)``.
     """
     check_agent_params(name, params)
+    if name == "ars" and _episodic_wrapper(env_id, env_kwargs):
+        curve, steps = train_ars(
+            env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path
+        )
+        return [(*point, s) for point, s in zip(curve, steps, strict=True)] if with_env_steps else curve
     env = gym.make(env_id, **env_kwargs)
     eval_env = gym.make(env_id, **env_kwargs)
     try:
         model = agent_class(name)(
-            "MlpPolicy",
+            "LinearPolicy" if name == "ars" else "MlpPolicy",
             env,
             seed=seed,
             tensorboard_log=tensorboard_log,
@@ -117,10 +157,88 @@ def train_agent(
         model.learn(n_rollouts * updates, callback=recorder, tb_log_name=f"{name}_seed{seed}")
         if save_path is not None:
             model.save(save_path)
+        if with_env_steps:
+            return [(*point, s) for point, s in zip(recorder.curve, recorder.env_steps, strict=True)]
         return recorder.curve
     finally:
         env.close()
         eval_env.close()
+
+
+def _episodic_wrapper(env_id: str, env_kwargs: Mapping[str, Any]) -> bool:
+    """True if the id makes an :class:`envs.wrappers.EpisodicWrapper` (ARS then trains on its inner env)."""
+    from envs.wrappers import EpisodicWrapper
+
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        return isinstance(env.unwrapped, EpisodicWrapper)
+    finally:
+        env.close()
+
+
+def train_ars(
+    env_id: str,
+    env_kwargs: Mapping[str, Any],
+    n_rollouts: int,
+    updates: int,
+    seed: int,
+    tensorboard_log: str | None,
+    params: Mapping[str, Any],
+    save_path: str | Path | None = None,
+) -> tuple[Curve, list[int]]:
+    """ARS on the step-based env inside an episodic wrapper id, for ``n_rollouts × updates`` episodes.
+
+    Returns the curve ``[(training episodes, return of the deterministic policy)]`` and the training env
+    steps at each point. ARS is stepped one update at a time (``learn`` with ``reset_num_timesteps=False``)
+    because its own loop counts env steps, not episodes.
+    """
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.utils import configure_logger
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    scorer = gym.make(env_id, **env_kwargs).unwrapped
+    scorer.reset(seed=seed)
+    spec = scorer.inner_spec
+    venv = VecNormalize(
+        make_vec_env(lambda: gym.make(spec), n_envs=1, seed=seed), norm_reward=False, gamma=1.0
+    )
+    try:
+        model = agent_class("ars")(
+            "LinearPolicy",
+            venv,
+            seed=seed,
+            verbose=0,
+            device="cpu",
+            **{**agent_defaults("ars", n_rollouts), **params},
+        )
+        model.set_logger(configure_logger(0, tensorboard_log, f"ars_seed{seed}"))
+        per_update = model.pop_size * model.n_eval_episodes
+        budget = n_rollouts * updates
+
+        def score() -> float:
+            return scorer.evaluate_controller(lambda obs, t: _ars_action(model, venv, obs))[0]
+
+        curve, steps, episodes = [(0, score())], [0], 0
+        while episodes < budget:
+            model.learn(1, reset_num_timesteps=episodes == 0, log_interval=1)
+            episodes += per_update
+            if episodes >= len(curve) * n_rollouts or episodes >= budget:
+                curve.append((episodes, score()))
+                steps.append(int(model.num_timesteps))
+        if save_path is not None:
+            model.save(save_path)
+            rms = venv.obs_rms  # as plain arrays: model files are data, never pickles
+            np.savez(Path(save_path).with_suffix(".obs_rms.npz"), mean=rms.mean, var=rms.var, count=rms.count)
+        return curve, steps
+    finally:
+        venv.close()
+        scorer.close()
+
+
+def _ars_action(model: Any, venv: Any, obs: np.ndarray) -> np.ndarray:
+    """The ARS agent's deterministic action on a raw observation (normalised with its frozen statistics)."""
+    action, _ = model.predict(venv.normalize_obs(np.asarray(obs, dtype=np.float32)), deterministic=True)
+    return np.asarray(action, dtype=np.float64)
 
 
 for _name in SB3_AGENTS:
