@@ -95,8 +95,9 @@ class _TrajectoryPolicy(Policy):
 class RBFTimePolicy(_TrajectoryPolicy):
     """Per action dimension, a weighted sum of ``n_basis`` normalised Gaussians over the episode's steps.
 
-    Centres are equally spaced over ``[0, horizon - 1]`` and neighbours overlap at one standard deviation
-    = the spacing, so the trajectory is smooth and any weight moves only its own stretch of time.
+    Centres are equally spaced over ``[0, horizon - 1]`` with a standard deviation of half the spacing:
+    neighbours overlap enough for a smooth trajectory, and each weight mostly moves its own stretch of
+    time (a wider basis would blur every weight over the whole episode).
     """
 
     def __init__(self, action_low: np.ndarray, action_high: np.ndarray, horizon: int, n_basis: int) -> None:
@@ -107,7 +108,7 @@ class RBFTimePolicy(_TrajectoryPolicy):
         self.n_params = self.act_dim * self.n_basis
         steps = np.arange(self.horizon, dtype=np.float64)[:, None]
         centers = np.linspace(0.0, self.horizon - 1, self.n_basis)
-        width = centers[1] - centers[0]
+        width = 0.5 * (centers[1] - centers[0])
         activations = np.exp(-0.5 * ((steps - centers) / width) ** 2)
         self.features = activations / activations.sum(axis=1, keepdims=True)  # (horizon, n_basis)
 

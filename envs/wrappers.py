@@ -6,7 +6,8 @@ vector θ of a policy (:mod:`envs.policies`), whose ``step(θ)`` runs ``n_episod
 underlying env with that policy and returns their mean undiscounted return, ``terminated=True``. So every
 strategy of the project (REPS, DREPS, CMA-ES, ...) and the trainer work on ordinary control tasks.
 
-Seeds. ``reset(seed=s)`` seeds the wrapper's ``np_random``; every batch (one ``step`` or one
+Seeds. ``reset(seed=s)`` seeds the wrapper's ``np_random`` and starts a fresh run (it also empties the
+observation normaliser, so that a seeded reset is reproducible as Gymnasium requires); every batch (one ``step`` or one
 :meth:`EpisodicWrapper.evaluate_batch`) then draws its episode seeds from it, and each episode starts
 with ``inner_env.reset(seed=episode_seed)``. The same seed therefore gives the same returns, and the
 episode seeds do not depend on how the batch is executed (in-process, sync or async vector env).
@@ -21,7 +22,7 @@ Observation normalisation (ARS V2, Mania et al. 2018): the ``linear`` policy see
 statistics are frozen during a batch (so all rows see the same policy map and the result is independent
 of execution order) and updated afterwards from the batch's states, merged in row order.
 :meth:`EpisodicWrapper.get_normalizer_state` / :meth:`EpisodicWrapper.set_normalizer_state` save and
-restore them exactly; set :attr:`EpisodicWrapper.update_normalizer` to False to evaluate without changing
+restore them exactly (restore *after* the seeded ``reset``, which empties them); set :attr:`EpisodicWrapper.update_normalizer` to False to evaluate without changing
 them.
 
 Batched evaluation: with ``vectorization_mode="sync"`` or ``"async"`` the wrapper builds a Gymnasium vector
@@ -226,6 +227,14 @@ class EpisodicWrapper(EpisodicEnv):
         self.vectorization_mode, self.num_workers = vectorization_mode, int(num_workers)
         self.progress_bar = bool(progress_bar)
         self._vector_env: gym.vector.VectorEnv | None = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """A seeded reset starts a new run: fresh ``np_random`` and an empty normaliser."""
+        if seed is not None:
+            self.normalizer = RunningNormalizer(self.normalizer.mean.size)
+        return super().reset(seed=seed, options=options)
 
     # ------------------------------------------------------------------ normaliser persistence
     def get_normalizer_state(self) -> dict[str, np.ndarray]:
