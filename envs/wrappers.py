@@ -7,8 +7,8 @@ underlying env with that policy and returns their mean undiscounted return, ``te
 strategy of the project (REPS, DREPS, CMA-ES, ...) and the trainer work on ordinary control tasks.
 
 Seeds. ``reset(seed=s)`` seeds the wrapper's ``np_random`` and starts a fresh run (it also empties the
-observation normaliser, so that a seeded reset is reproducible as Gymnasium requires); every batch (one ``step`` or one
-:meth:`EpisodicWrapper.evaluate_batch`) then draws its episode seeds from it, and each episode starts
+observation normaliser, so that a seeded reset is reproducible as Gymnasium requires); every batch (one
+``step`` or one :meth:`EpisodicWrapper.evaluate_batch`) then draws its episode seeds from it, and each episode starts
 with ``inner_env.reset(seed=episode_seed)``. The same seed therefore gives the same returns, and the
 episode seeds do not depend on how the batch is executed (in-process, sync or async vector env).
 By default all rows of a batch share the same ``n_episodes`` episode seeds (common random numbers): the
@@ -22,8 +22,8 @@ Observation normalisation (ARS V2, Mania et al. 2018): the ``linear`` policy see
 statistics are frozen during a batch (so all rows see the same policy map and the result is independent
 of execution order) and updated afterwards from the batch's states, merged in row order.
 :meth:`EpisodicWrapper.get_normalizer_state` / :meth:`EpisodicWrapper.set_normalizer_state` save and
-restore them exactly (restore *after* the seeded ``reset``, which empties them); set :attr:`EpisodicWrapper.update_normalizer` to False to evaluate without changing
-them.
+restore them exactly (restore *after* the seeded ``reset``, which empties them); set
+:attr:`EpisodicWrapper.update_normalizer` to False to evaluate without changing them.
 
 Batched evaluation: with ``vectorization_mode="sync"`` or ``"async"`` the wrapper builds a Gymnasium vector
 env (``gym.make_vec``) of ``num_workers`` copies of the underlying env, each wrapped in a small

@@ -183,7 +183,7 @@ class _ImageObsEnv(gym.Env[np.ndarray, np.ndarray]):
 
 
 def test_bad_envs_and_options_get_clear_errors() -> None:
-    with pytest.raises(ValueError, match="action_space must be a gymnasium.spaces.Box"):
+    with pytest.raises(ValueError, match=r"action_space must be a gymnasium\.spaces\.Box"):
         EpisodicWrapper("CartPole-v1")
     with pytest.raises(ValueError, match="observation_space must be a 1-D Box"):
         EpisodicWrapper(_ImageObsEnv(), max_episode_steps=10)
