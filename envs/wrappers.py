@@ -10,7 +10,8 @@ Seeds. ``reset(seed=s)`` seeds the wrapper's ``np_random`` and starts a fresh ru
 observation normaliser, so that a seeded reset is reproducible as Gymnasium requires); every batch (one
 ``step`` or one :meth:`EpisodicWrapper.evaluate_batch`) then draws its episode seeds from it, and each
 episode starts with ``inner_env.reset(seed=episode_seed)``. The same seed therefore gives the same
-returns, and the episode seeds do not depend on how the batch is executed (in-process, sync or async vector env).
+returns, and the episode seeds do not depend on how the batch is executed (in-process, sync or async
+vector env).
 By default all rows of a batch share the same ``n_episodes`` episode seeds (common random numbers): the
 strategies rank the rows of a batch against each other, and with shared start states a difference in
 return comes from θ, not from a luckier start, which lowers the variance of the ranking (ARS evaluates
