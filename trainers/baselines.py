@@ -19,6 +19,7 @@ when an agent is built or given parameters to check, so validating a config stay
 from __future__ import annotations
 
 import inspect
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -137,7 +138,7 @@ def train_agent(
     """
     check_agent_params(name, params)
     if name == "ars" and _episodic_wrapper(env_id, env_kwargs):
-        curve, steps = train_ars(
+        curve, steps, _ = train_ars(
             env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path
         )
         return [(*point, s) for point, s in zip(curve, steps, strict=True)] if with_env_steps else curve
@@ -185,12 +186,13 @@ def train_ars(
     tensorboard_log: str | None,
     params: Mapping[str, Any],
     save_path: str | Path | None = None,
-) -> tuple[Curve, list[int]]:
+) -> tuple[Curve, list[int], list[float]]:
     """ARS on the step-based env inside an episodic wrapper id, for ``n_rollouts × updates`` episodes.
 
-    Returns the curve ``[(training episodes, return of the deterministic policy)]`` and the training env
-    steps at each point. ARS is stepped one update at a time (``learn`` with ``reset_num_timesteps=False``)
-    because its own loop counts env steps, not episodes.
+    Returns the curve ``[(training episodes, return of the deterministic policy)]``, the training env
+    steps and the seconds since the start (scoring included) at each point. ARS is stepped one update at
+    a time (``learn`` with ``reset_num_timesteps=False``) because its own loop counts env steps, not
+    episodes.
     """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.utils import configure_logger
@@ -218,18 +220,21 @@ def train_ars(
         def score() -> float:
             return scorer.evaluate_controller(lambda obs, t: _ars_action(model, venv, obs))[0]
 
+        started = time.perf_counter()
         curve, steps, episodes = [(0, score())], [0], 0
+        seconds = [time.perf_counter() - started]
         while episodes < budget:
             model.learn(1, reset_num_timesteps=episodes == 0, log_interval=1)
             episodes += per_update
             if episodes >= len(curve) * n_rollouts or episodes >= budget:
                 curve.append((episodes, score()))
                 steps.append(int(model.num_timesteps))
+                seconds.append(time.perf_counter() - started)
         if save_path is not None:
             model.save(save_path)
             rms = venv.obs_rms  # as plain arrays: model files are data, never pickles
             np.savez(Path(save_path).with_suffix(".obs_rms.npz"), mean=rms.mean, var=rms.var, count=rms.count)
-        return curve, steps
+        return curve, steps, seconds
     finally:
         venv.close()
         scorer.close()
