@@ -205,3 +205,17 @@ def test_bad_envs_and_options_get_clear_errors() -> None:
     bad_callable.reset(seed=0)
     with pytest.raises(ValueError, match="1 finite numbers"):
         bad_callable.step(np.zeros(2))
+
+
+def test_the_trainer_runs_dreps_on_a_wrapped_env_reproducibly() -> None:
+    from trainers.trainer import EpisodicTrainer
+
+    def final_mean(seed: int) -> tuple[float, np.ndarray]:
+        model = EpisodicTrainer("dreps_gym/Pendulum-linear-v0", strategy="dreps", n_rollouts=6, seed=seed)
+        model.learn(12)
+        count = model.get_env().envs[0].unwrapped.get_normalizer_state()["count"]
+        return model.policy_mean_reward(), count
+
+    first, count = final_mean(0)
+    assert final_mean(0) == (first, count) and np.isfinite(first)
+    assert count == 2 * 7 * 201  # two batches of 6 rollouts plus the policy mean, 201 states each
