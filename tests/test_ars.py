@@ -24,7 +24,7 @@ def test_ars_trains_on_the_inner_env_with_an_episode_budget_and_a_shared_start(t
     env = gym.make(PENDULUM)
     env.reset(seed=0)  # the trainer's first policy-mean rollout: θ = 0 on the first episode seeds
     assert curve[0][1] == env.step(np.zeros(4))[1]  # ARS' zero policy is the same initial point
-    again = train_agent("ars", PENDULUM, {}, 10, 3, seed=0, tensorboard_log=None, params={}, with_env_steps=True)
+    again = train_agent("ars", PENDULUM, {}, 10, 3, 0, tensorboard_log=None, params={}, with_env_steps=True)
     assert again == curve
     assert (tmp_path / "ars.zip").is_file()
     stats = np.load(tmp_path / "ars.obs_rms.npz", allow_pickle=False)
@@ -51,5 +51,5 @@ def test_ppo_default_batch_size_divides_the_rollout_buffer(n_rollouts: int) -> N
 
 
 def test_sb3_curves_count_the_underlying_env_steps() -> None:
-    curve = train_agent("a2c", PENDULUM, {}, 8, 1, seed=0, tensorboard_log=None, params={}, with_env_steps=True)
+    curve = train_agent("a2c", PENDULUM, {}, 8, 1, 0, tensorboard_log=None, params={}, with_env_steps=True)
     assert [(rollouts, steps) for rollouts, _, steps in curve] == [(0, 0), (8, 1600)]
