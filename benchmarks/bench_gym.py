@@ -93,19 +93,12 @@ def run_trainer(config: dict[str, Any], strategy: str, seed: int) -> list[Row]:
 
 def run_ars(config: dict[str, Any], strategy: str, seed: int) -> list[Row]:
     """sb3-contrib ARS on the wrapper's underlying env, same episode budget and seed."""
-    from trainers.baselines import train_ars
+    from trainers.baselines import AgentJob, train_ars
 
     started = time.perf_counter()
-    env = config["env"]
-    curve, steps, seconds = train_ars(
-        env["id"],
-        env["kwargs"],
-        config["n_rollouts"],
-        config["updates"],
-        seed,
-        None,
-        config["strategies"][strategy],
-    )
+    env, params = config["env"], config["strategies"][strategy]
+    job = AgentJob(env["id"], env["kwargs"], config["n_rollouts"], config["updates"], seed, None, params)
+    curve, steps, seconds = train_ars(job)
     # ARS does not expose its candidates' returns to a callback: no best-sample column for it
     return [
         {**_row(strategy, seed, k, e, s, r, math.nan, started), "wall_time": t}

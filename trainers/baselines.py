@@ -22,7 +22,7 @@ import inspect
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -138,9 +138,8 @@ def train_agent(
     """
     check_agent_params(name, params)
     if name == "ars" and _episodic_wrapper(env_id, env_kwargs):
-        curve, steps, _ = train_ars(
-            env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path
-        )
+        job = AgentJob(env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path)
+        curve, steps, _ = train_ars(job)
         return [(*point, s) for point, s in zip(curve, steps, strict=True)] if with_env_steps else curve
     env = gym.make(env_id, **env_kwargs)
     eval_env = gym.make(env_id, **env_kwargs)
@@ -177,16 +176,20 @@ def _episodic_wrapper(env_id: str, env_kwargs: Mapping[str, Any]) -> bool:
         env.close()
 
 
-def train_ars(
-    env_id: str,
-    env_kwargs: Mapping[str, Any],
-    n_rollouts: int,
-    updates: int,
-    seed: int,
-    tensorboard_log: str | None,
-    params: Mapping[str, Any],
-    save_path: str | Path | None = None,
-) -> tuple[Curve, list[int], list[float]]:
+class AgentJob(NamedTuple):
+    """One baseline training run: env, budget (``n_rollouts × updates`` episodes), seed and outputs."""
+
+    env_id: str
+    env_kwargs: Mapping[str, Any]
+    n_rollouts: int
+    updates: int
+    seed: int
+    tensorboard_log: str | None
+    params: Mapping[str, Any]
+    save_path: str | Path | None = None
+
+
+def train_ars(job: AgentJob) -> tuple[Curve, list[int], list[float]]:
     """ARS on the step-based env inside an episodic wrapper id, for ``n_rollouts × updates`` episodes.
 
     Returns the curve ``[(training episodes, return of the deterministic policy)]``, the training env
@@ -198,6 +201,7 @@ def train_ars(
     from stable_baselines3.common.utils import configure_logger
     from stable_baselines3.common.vec_env import VecNormalize
 
+    env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path = job
     scorer = gym.make(env_id, **env_kwargs).unwrapped
     scorer.reset(seed=seed)
     spec = scorer.inner_spec
