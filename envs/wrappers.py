@@ -28,8 +28,9 @@ restore them exactly (restore *after* the seeded ``reset``, which empties them);
 
 Batched evaluation: with ``vectorization_mode="sync"`` or ``"async"`` the wrapper builds a Gymnasium vector
 env (``gym.make_vec``) of ``num_workers`` copies of the underlying env, each wrapped in a small
-:class:`RolloutWorker` that runs whole episodes locally: rows are handed out one per worker per round
-(``set_attr`` + ``call``), so the only traffic is θ in and the return out, never one message per env step.
+:class:`RolloutWorker` that runs whole episodes locally: each round hands every worker a contiguous slice
+of rows (``set_attr`` + ``call``, about ``TARGET_ROUNDS`` rounds per batch), so the only traffic is θ in
+and the returns out, never one message per env step.
 """
 
 from __future__ import annotations
@@ -150,20 +151,26 @@ def policy_controller(
     return lambda obs, t: policy.act(state, obs, t)
 
 
+Job = tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]  # θ, episode seeds, (μ, σ)
+#: A batch is cut into about this many rounds (the progress bar's ticks); fewer rounds mean fewer
+#: synchronisation points, where one descheduled worker would stall the others.
+TARGET_ROUNDS = 5
+
+
 class RolloutWorker(gym.Wrapper):
-    """Runs whole episodes inside a vector env's sub-process: set ``policy`` once, ``job`` per round."""
+    """Runs whole episodes inside a vector env's sub-process: set ``policy`` once, ``jobs`` per round."""
 
     policy: Policy | None = None
     max_steps: int = 0
-    job: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
+    jobs: tuple[Job, ...] = ()
 
-    def run_job(self) -> RolloutResult | None:
-        if self.job is None:
-            return None
-        assert self.policy is not None
-        theta, seeds, scale = self.job
-        self.job = None
-        return run_episodes(self.env, policy_controller(self.policy, theta, scale), seeds, self.max_steps)
+    def run_jobs(self) -> list[RolloutResult]:
+        assert self.policy is not None or not self.jobs
+        jobs, self.jobs = self.jobs, ()
+        return [
+            run_episodes(self.env, policy_controller(self.policy, theta, scale), seeds, self.max_steps)
+            for theta, seeds, scale in jobs
+        ]
 
 
 # ---------------------------------------------------------------------------------------------- the env
@@ -281,7 +288,7 @@ class EpisodicWrapper(EpisodicEnv):
         result = run_episodes(self.inner, act, self.episode_seeds(1)[0], self.max_steps)
         return result.mean_return, result.env_steps
 
-    def _run_here(self, jobs: list[tuple[np.ndarray, np.ndarray, Any]]) -> list[RolloutResult]:
+    def _run_here(self, jobs: list[Job]) -> list[RolloutResult]:
         out = []
         for theta, seeds, scale in self._progress(jobs, len(jobs)):
             out.append(
@@ -289,14 +296,18 @@ class EpisodicWrapper(EpisodicEnv):
             )
         return out
 
-    def _run_vectorized(self, jobs: list[tuple[np.ndarray, np.ndarray, Any]]) -> list[RolloutResult]:
+    def _run_vectorized(self, jobs: list[Job]) -> list[RolloutResult]:
+        """Rounds of ``per_worker`` contiguous rows for each sub-env; results come back in row order."""
         vec = self._vector()
         k = vec.num_envs
-        rounds = [jobs[start : start + k] for start in range(0, len(jobs), k)]
+        per_worker = max(1, -(-len(jobs) // (k * TARGET_ROUNDS)))
+        size = k * per_worker
+        rounds = [jobs[start : start + size] for start in range(0, len(jobs), size)]
         out: list[RolloutResult] = []
         for chunk in self._progress(rounds, len(rounds)):
-            vec.set_attr("job", [*chunk, *([None] * (k - len(chunk)))])
-            out.extend(vec.call("run_job")[: len(chunk)])
+            vec.set_attr("jobs", [tuple(chunk[i * per_worker : (i + 1) * per_worker]) for i in range(k)])
+            for results in vec.call("run_jobs"):
+                out.extend(results)
         return out
 
     def _vector(self) -> gym.vector.VectorEnv:
