@@ -165,12 +165,19 @@ def test_vector_env_batches_equal_the_sequential_ones(mode: str) -> None:
         vector.close()
 
 
-@pytest.mark.parametrize("kwargs", [{"policy": "linear"}, {"policy": "rbf", "n_basis": 4}])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"env_id": PENDULUM, "policy": "linear"},
+        {"env_id": PENDULUM, "policy": "rbf", "n_basis": 4},
+        {"env_id": "MountainCarContinuous-v0", "policy": "dmp", "n_basis": 4},
+    ],
+)
 def test_gymnasium_and_sb3_env_checkers_pass(kwargs: dict[str, Any]) -> None:
     from gymnasium.utils.env_checker import check_env as gym_check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    env = gym.make("dreps_gym/Episodic-v0", env_id=PENDULUM, **kwargs)
+    env = gym.make("dreps_gym/Episodic-v0", **kwargs)
     gym_check_env(env.unwrapped, skip_render_check=True)
     sb3_check_env(env.unwrapped, warn=True)
 
@@ -219,3 +226,14 @@ def test_the_trainer_runs_dreps_on_a_wrapped_env_reproducibly() -> None:
     first, count = final_mean(0)
     assert final_mean(0) == (first, count) and np.isfinite(first)
     assert count == 2 * 7 * 201  # two batches of 6 rollouts plus the policy mean, 201 states each
+
+
+def test_the_mujoco_swimmer_task_has_18_parameters_and_passes_the_checker() -> None:
+    pytest.importorskip("mujoco")
+    from gymnasium.utils.env_checker import check_env as gym_check_env
+
+    env = gym.make("dreps_gym/Swimmer-linear-v0")
+    assert env.action_space.shape == (18,)  # 2 actions x (8 observations + 1)
+    gym_check_env(env.unwrapped, skip_render_check=True)
+    env.reset(seed=0)
+    assert env.step(np.zeros(18))[4]["env_steps"] == 1000
