@@ -17,4 +17,6 @@ strategies:
   dreps:  {epsilon: 0.5, n_reuse: 60, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
   reps:   {epsilon: 0.5, n_reuse: 60}
   cmaes:  {}          # pycma, population = n_rollouts = 20, sigma0 from init_std
-  ars:    {n_delta: 1, n_top: 1, learning_rate: 0.02, delta_std: 0.01}
+  # ARS V1 (raw observations), the ARS paper's and rl-baselines3-zoo's Swimmer setting; V2 (normalised,
+  # like our linear policy) stays near 40 on this budget (see the README)
+  ars:    {n_delta: 1, n_top: 1, learning_rate: 0.02, delta_std: 0.01, normalize_observations: false}

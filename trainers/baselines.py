@@ -36,6 +36,9 @@ CONTRIB_AGENTS = frozenset({"ars"})
 #: ARS' most perturbation directions per update by default (sb3-contrib's default n_delta).
 ARS_MAX_DELTA = 8
 Curve = list[tuple[int, float]]
+#: Keys an agent accepts beyond its class's signature, with their defaults. ARS'
+#: ``normalize_observations``: True = the ARS paper's V2 (VecNormalize on observations), False = V1.
+EXTRA_AGENT_PARAMS: dict[str, dict[str, Any]] = {"ars": {"normalize_observations": True}}
 
 
 def agent_class(name: str) -> type:
@@ -80,6 +83,7 @@ def check_agent_params(name: str, params: Mapping[str, Any]) -> None:
     if not params:
         return
     accepted = set(inspect.signature(agent_class(name)).parameters) - {"policy", "env"}
+    accepted |= set(EXTRA_AGENT_PARAMS.get(name, {}))
     unknown = sorted(set(params) - accepted)
     if unknown:
         raise ValueError(f"unknown parameter(s) for SB3 agent {name!r}: {', '.join(unknown)}")
@@ -141,6 +145,7 @@ def train_agent(
         job = AgentJob(env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path)
         curve, steps, _ = train_ars(job)
         return [(*point, s) for point, s in zip(curve, steps, strict=True)] if with_env_steps else curve
+    params = {key: value for key, value in params.items() if key not in EXTRA_AGENT_PARAMS.get(name, {})}
     env = gym.make(env_id, **env_kwargs)
     eval_env = gym.make(env_id, **env_kwargs)
     try:
@@ -202,11 +207,17 @@ def train_ars(job: AgentJob) -> tuple[Curve, list[int], list[float]]:
     from stable_baselines3.common.vec_env import VecNormalize
 
     env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path = job
+    params = {**EXTRA_AGENT_PARAMS["ars"], **params}
+    normalize = bool(params.pop("normalize_observations"))
     scorer = gym.make(env_id, **env_kwargs).unwrapped
     scorer.reset(seed=seed)
     spec = scorer.inner_spec
     venv = VecNormalize(
-        make_vec_env(lambda: gym.make(spec), n_envs=1, seed=seed), norm_reward=False, gamma=1.0
+        make_vec_env(lambda: gym.make(spec), n_envs=1, seed=seed),
+        training=normalize,
+        norm_obs=normalize,
+        norm_reward=False,
+        gamma=1.0,
     )
     try:
         model = agent_class("ars")(
@@ -236,7 +247,7 @@ def train_ars(job: AgentJob) -> tuple[Curve, list[int], list[float]]:
                 seconds.append(time.perf_counter() - started)
         if save_path is not None:
             model.save(save_path)
-            rms = venv.obs_rms  # as plain arrays: model files are data, never pickles
+            rms = venv.obs_rms  # as plain arrays: model files are data, never pickles (unused when V1)
             np.savez(Path(save_path).with_suffix(".obs_rms.npz"), mean=rms.mean, var=rms.var, count=rms.count)
         return curve, steps, seconds
     finally:
