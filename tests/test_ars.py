@@ -53,3 +53,10 @@ def test_ppo_default_batch_size_divides_the_rollout_buffer(n_rollouts: int) -> N
 def test_sb3_curves_count_the_underlying_env_steps() -> None:
     curve = train_agent("a2c", PENDULUM, {}, 8, 1, 0, tensorboard_log=None, params={}, with_env_steps=True)
     assert [(rollouts, steps) for rollouts, _, steps in curve] == [(0, 0), (8, 1600)]
+
+
+def test_ars_v1_without_observation_normalisation_runs_from_the_same_start() -> None:
+    check_agent_params("ars", {"normalize_observations": False})
+    v1 = train_agent("ars", PENDULUM, {}, 4, 1, 0, None, params={"normalize_observations": False})
+    v2 = train_agent("ars", PENDULUM, {}, 4, 1, 0, None, params={})
+    assert v1[0] == v2[0] and [e for e, _ in v1] == [0, 4]
