@@ -199,7 +199,7 @@ def summary(rows: list[Row], config: dict[str, Any]) -> str:
             to_mean = (
                 f"{_fmt(np.median([e for e, _ in mean_hits]))} ({_fmt(np.median([s for _, s in mean_hits]))})"
             )
-            to_best = "–" if name == "ars" else _fmt(float(np.median(best_hits)))
+            to_best = "–" if name.startswith("ars") else _fmt(float(np.median(best_hits)))
         lines.append(
             f"| {name} | {len(seeds)} | {med:.1f} [{q1:.1f}, {q3:.1f}] | {reach} | {to_mean} | {to_best} "
             f"| {wall:.1f} |"
@@ -238,7 +238,10 @@ def plot(rows: list[Row], config: dict[str, Any], path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------------------------- sweeps
-def sweep(config_name: str, out: Path, seeds: int, jobs: int, strategies: list[str] | None) -> None:
+def sweep(
+    config_name: str, out: Path, seeds: int, jobs: int, strategies: list[str] | None, run: bool = True
+) -> None:
+    """Run the missing (strategy, seed) pairs (unless ``run`` is False), then write the report."""
     from joblib import Parallel, delayed
 
     from trainers.config import load_config
@@ -248,7 +251,7 @@ def sweep(config_name: str, out: Path, seeds: int, jobs: int, strategies: list[s
     csv_path = out / "curves.csv"
     done = {(r["strategy"], r["seed"]) for r in read_rows(csv_path)}
     names = strategies or list(config["strategies"])
-    tasks = [(name, seed) for name in names for seed in range(seeds) if (name, seed) not in done]
+    tasks = [(name, seed) for name in names for seed in range(seeds) if (name, seed) not in done and run]
     started = time.perf_counter()
     runner = Parallel(n_jobs=jobs, return_as="generator_unordered")
     for rows in runner(delayed(run_one)(config, name, seed) for name, seed in tasks):
@@ -299,6 +302,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None, help="output folder (default results/gym_CONFIG)")
     parser.add_argument("--throughput", action="store_true", help="measure the vector-env speed-up instead")
     parser.add_argument("--repeats", type=int, default=3, help="throughput: best of this many timings")
+    parser.add_argument("--report", action="store_true", help="only re-write summary.md and curves.png")
     args = parser.parse_args()
     if args.throughput:
         print(throughput(repeats=args.repeats))
