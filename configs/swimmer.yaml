@@ -3,6 +3,8 @@
 # 1,000 steps per episode. Success = return >= 325, the ARS paper's Swimmer threshold (Mania, Guy & Recht
 # 2018, Table 1). ARS runs with that paper's Swimmer settings (N = 1 direction, b = 1, step 0.02, noise
 # 0.01: 2 episodes per update) on Swimmer-v5 itself; everyone gets the same 400-episode budget and seeds.
+# Measured (5 seeds, see the README): episodes until the policy mean first reaches 325, median: CMA-ES 220,
+# DREPS 380 (4/5 runs each); ARS V2 did not reach it within 400 episodes in the seeds that finished.
 #   python benchmarks/bench_gym.py swimmer --seeds 5
 #   python -m dreps_gym compare configs/swimmer.yaml
 name: swimmer
@@ -17,6 +19,6 @@ strategies:
   dreps:  {epsilon: 0.5, n_reuse: 60, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
   reps:   {epsilon: 0.5, n_reuse: 60}
   cmaes:  {}          # pycma, population = n_rollouts = 20, sigma0 from init_std
-  # ARS V1 (raw observations), the ARS paper's and rl-baselines3-zoo's Swimmer setting; V2 (normalised,
-  # like our linear policy) stays near 40 on this budget (see the README)
-  ars:    {n_delta: 1, n_top: 1, learning_rate: 0.02, delta_std: 0.01, normalize_observations: false}
+  # ARS V2 (normalised observations, like our linear policy) with the paper's Swimmer step sizes; the paper
+  # and rl-baselines3-zoo use V1 on Swimmer: normalize_observations: false (not measured here, see README)
+  ars:    {n_delta: 1, n_top: 1, learning_rate: 0.02, delta_std: 0.01}
