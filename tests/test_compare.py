@@ -10,7 +10,14 @@ import pytest
 from trainers.compare import CSV_COLUMNS, compare, quick_config
 from trainers.config import load_config
 
-CONFIGS = sorted(Path(__file__).resolve().parents[1].joinpath("configs").glob("*.yaml"))
+#: The Gymnasium-task configs (envs/wrappers.py) run minutes-long episodes and carry ARS instead of the
+#: one-step SB3 agents; tests/test_ars.py and tests/test_wrappers.py cover their compare path.
+GYM_CONFIGS = {"pendulum", "mountaincar", "swimmer", "hopper", "halfcheetah"}
+CONFIGS = sorted(
+    p
+    for p in Path(__file__).resolve().parents[1].joinpath("configs").glob("*.yaml")
+    if p.stem not in GYM_CONFIGS
+)
 
 
 @pytest.mark.parametrize("config_path", CONFIGS, ids=[p.stem for p in CONFIGS])
