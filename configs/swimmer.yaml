@@ -4,7 +4,7 @@
 # 2018, Table 1). ARS runs with that paper's Swimmer settings (N = 1 direction, b = 1, step 0.02, noise
 # 0.01: 2 episodes per update) on Swimmer-v5 itself; everyone gets the same 400-episode budget and seeds.
 # Measured (5 seeds, see the README): episodes until the policy mean first reaches 325, median: CMA-ES 220,
-# DREPS 380 (4/5 runs each); ARS V2 did not reach it within 400 episodes in the seeds that finished.
+# REPS 280, DREPS 380 (4/5 runs each); ARS V2 reached it in 1/5 runs within 400 episodes.
 #   python benchmarks/bench_gym.py swimmer --seeds 5
 #   python -m dreps_gym compare configs/swimmer.yaml
 name: swimmer
