@@ -283,9 +283,10 @@ def _train_sb3(job: _Job) -> RunResult:
         tb_dir,
         params,
         callback=[trace, saver],
+        with_env_steps=True,
     )
-    points[0] = (0, initial_mean_reward(config))
-    curve = [(r, value, *trace.points[_last(trace, r)]) for r, value in points]
+    points[0] = (0, initial_mean_reward(config), 0)
+    curve = [(r, value, steps, trace.points[_last(trace, r)][1]) for r, value, steps in points]
     return _result(strategy, seed, curve, saver.run_dir)
 
 
