@@ -125,7 +125,7 @@ def test_user_errors_are_one_line_naming_file_and_key(tmp_path: Path) -> None:
         )
         assert result.returncode == 2 and "Traceback" not in result.stderr
         assert result.stderr.strip().splitlines() == [
-            f"dreps-gym: error: {bad}: env.kwargs.colour: unknown keyword (allowed: psi, dim, render_mode)"
+            f"dreps-gym: error: {bad}: env.kwargs.colour: unknown keyword (allowed: psi, dim, render_mode, n_optima, radius)"
         ]
     result = run_cli("train", str(write_config(tmp_path, TINY, "ok.yaml")), "--n-envs", "0")
     assert result.returncode == 2 and result.stderr.startswith("dreps-gym: error: --n-envs: must be >= 1")
