@@ -19,6 +19,7 @@ Commands:
   train CONFIG     train the strategies of a YAML config, log to TensorBoard, save each model
   compare CONFIG   every strategy of a config x seeds in parallel: TensorBoard logs, curves.csv,
                    curves.png (mean +- 2 std) and summary.md (successes, final rewards, wall time)
+  bench CONFIG     fixed-target benchmark: ERT and runtime ECDFs per target, COCO/BBOB
   validate CONFIG  check a config and print what it would run
 
 A run writes OUT/<config name>/<strategy>_seed<N>_<k>/ holding the TensorBoard event file and
@@ -104,6 +105,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--strategy", action="append", metavar="S", help="only these strategies of the config (repeatable)"
     )
     compare.set_defaults(func=cmd_compare)
+    from trainers import benchmark  # imports only the standard library and numpy at import time
+
+    bench = sub.add_parser("bench", help="fixed-target benchmark: ERT, runtime ECDFs, COCO/BBOB")
+    benchmark.add_arguments(bench)
+    bench.set_defaults(func=benchmark.run)
     validate = sub.add_parser(
         "validate", help="check a YAML config", description="Check CONFIG and print it."
     )
