@@ -73,6 +73,7 @@ def _cocoex() -> Any:
         import cocoex
     except ImportError as err:
         raise ImportError(INSTALL_HINT) from err
+    cocoex.log_level("warning")  # not one INFO line per observed problem
     return cocoex
 
 

@@ -444,12 +444,18 @@ def ecdf(runtimes_per_dim: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
     return finite, np.arange(1, len(finite) + 1) / max(len(values), 1)
 
 
-def triples(records: Iterable[RunRecord], which: str = "mean") -> dict[str, list[float]]:
-    """Per strategy, the runtime / D of every (problem, target, seed) triple (∞ if not reached)."""
+def triples(
+    records: Iterable[RunRecord], which: str = "mean", labels: Sequence[str] | None = None
+) -> dict[str, list[float]]:
+    """Per strategy, the runtime / D of every (problem, target, seed) triple (∞ if not reached);
+    ``labels`` restricts the targets (default: all of each problem)."""
     out: dict[str, list[float]] = {}
     for record in records:
         hits = record.hits_mean if which == "mean" else record.hits_best
-        out.setdefault(record.strategy, []).extend(math.inf if h is None else h / record.dim for h in hits)
+        chosen = [
+            h for (label, _), h in zip(record.targets, hits, strict=True) if labels is None or label in labels
+        ]
+        out.setdefault(record.strategy, []).extend(math.inf if h is None else h / record.dim for h in chosen)
     return out
 
 
@@ -595,10 +601,11 @@ def write_outputs(
     order = list(config["strategies"])
     groups = _groups(records, config)
     (out / "ert.md").write_text(ert_markdown(records, config, groups, order, elapsed, jobs), encoding="utf-8")
-    plot_ecdf(records, out / "ecdf.png", f"{config['name']}: all problems", order)
+    labels = config.get("ecdf_targets")
+    plot_ecdf(records, out / "ecdf.png", f"{config['name']}: all problems", order, labels)
     for name, members in groups.items():
         chosen = [r for r in records if r.problem in members]
-        plot_ecdf(chosen, out / f"ecdf_{_slug(name)}.png", f"{config['name']}: {name}", order)
+        plot_ecdf(chosen, out / f"ecdf_{_slug(name)}.png", f"{config['name']}: {name}", order, labels)
 
 
 def _slug(text: str) -> str:
@@ -653,28 +660,32 @@ def ert_markdown(
     """Per problem: ERT (successes/runs) and median [IQR] per target; per group: pooled ERT / D; then
     premature-collapse rates and KL-guard rung shares per strategy."""
     cpu = sum(r.cpu_seconds for r in records)
+    seeds = _seed_text(sorted({r.seed for r in records}))
     lines = [
         f"# {config['name']}: fixed-target results",
         "",
-        f"Budget {config['budget_per_dim']:g} rollouts × D per run; seeds {_seed_text(config['seeds'])}; "
+        f"Budget {config['budget_per_dim']:g} rollouts × D per run; seeds {seeds}; "
         "runtime = rollouts charged until the reward of the policy **mean** first reaches the target "
         "(the mean's own evaluation is not charged). ERT = rollouts of all runs (successes up to the hit) "
         "/ successes. Cells: ERT (successes/runs).",
         f"Wall time of this invocation {elapsed:.1f} s with {jobs} jobs; CPU time of all runs {cpu:.1f} s.",
         "",
     ]
+    shown = config.get("table_targets")
     for (problem,), runs in _by(records, "problem").items():
-        lines += _problem_table(problem, runs, order)
+        lines += _problem_table(problem, runs, order, shown)
     for name, members in groups.items():
         chosen = [r for r in records if r.problem in members]
         if chosen:
-            lines += _group_table(name, chosen, order)
+            lines += _group_table(name, chosen, order, shown)
     lines += _collapse_table(records, order)
     return "\n".join(lines) + "\n"
 
 
 def _seed_text(seeds: Sequence[int]) -> str:
     seeds = list(seeds)
+    if not seeds:
+        return "none"
     if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
         return f"{seeds[0]}–{seeds[-1]} ({len(seeds)})"
     return ", ".join(map(str, seeds))
@@ -685,8 +696,15 @@ def _ordered(keys: Iterable[str], order: Sequence[str]) -> list[str]:
     return sorted(set(keys), key=lambda k: (rank.get(k, len(rank)), k))
 
 
-def _problem_table(problem: str, runs: Sequence[RunRecord], order: Sequence[str]) -> list[str]:
-    labels = [label for label, _ in runs[0].targets]
+def _shown(labels: Sequence[str], shown: Sequence[str] | None) -> list[tuple[int, str]]:
+    return [(i, label) for i, label in enumerate(labels) if shown is None or label in shown]
+
+
+def _problem_table(
+    problem: str, runs: Sequence[RunRecord], order: Sequence[str], shown: Sequence[str] | None
+) -> list[str]:
+    columns = _shown([label for label, _ in runs[0].targets], shown)
+    labels = [label for _, label in columns]
     header = (
         "| strategy | "
         + " | ".join(f"{t} ERT" for t in labels)
@@ -700,7 +718,7 @@ def _problem_table(problem: str, runs: Sequence[RunRecord], order: Sequence[str]
         chosen = per_strategy[(name,)]
         spent = [r.spent for r in chosen]
         erts, quants = [], []
-        for i in range(len(labels)):
+        for i, _ in columns:
             hits = [r.hits_mean[i] for r in chosen]
             successes = sum(h is not None for h in hits)
             erts.append(f"{_fmt(ert(hits, spent))} ({successes}/{len(chosen)})")
@@ -710,11 +728,14 @@ def _problem_table(problem: str, runs: Sequence[RunRecord], order: Sequence[str]
     return [*lines, ""]
 
 
-def _group_table(name: str, runs: Sequence[RunRecord], order: Sequence[str]) -> list[str]:
+def _group_table(
+    name: str, runs: Sequence[RunRecord], order: Sequence[str], shown: Sequence[str] | None
+) -> list[str]:
     """Pooled over the group's problems: ERT/D = Σ (hit or spent)/D over runs / successes, per target."""
     labels = [label for label, _ in runs[0].targets]
     if any([label for label, _ in r.targets] != labels for r in runs):
         labels = sorted({label for r in runs for label, _ in r.targets})
+    labels = [label for _, label in _shown(labels, shown)]
     lines = [
         f"## group {name}: pooled ERT / D ({len({r.problem for r in runs})} problems)",
         "",
@@ -769,14 +790,20 @@ def _collapse_table(records: Sequence[RunRecord], order: Sequence[str]) -> list[
     return [*lines, ""]
 
 
-def plot_ecdf(records: Sequence[RunRecord], path: Path, title: str, order: Sequence[str]) -> None:
+def plot_ecdf(
+    records: Sequence[RunRecord],
+    path: Path,
+    title: str,
+    order: Sequence[str],
+    labels: Sequence[str] | None = None,
+) -> None:
     """Runtime ECDF per strategy over (problem, target, seed) triples, against rollouts / D (log x)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    per_strategy = triples(records)
+    per_strategy = triples(records, labels=labels)
     figure, axis = plt.subplots(figsize=(7.5, 4.8))
     largest = max((r.budget / r.dim for r in records), default=10.0)
     for name in _ordered(per_strategy, order):
