@@ -124,9 +124,13 @@ def _multimodal_problem(spec: Mapping[str, Any]) -> Problem:
     def reward(thetas: np.ndarray) -> np.ndarray:
         return multimodal_reward(thetas, optima)
 
-    # with K ≥ 5 the maxima of eq. (12) move inward from the ψ_i, so search from each and part-way in
-    starts = np.concatenate([optima, 0.8 * optima, 0.6 * optima])
-    _, optimum = refine_maximum(reward, starts)
+    # The optima lie in the first two coordinates, and so do the maxima (leaving the plane lengthens the
+    # distance to the nearest ψ_i first), so the search is 2-D. With K ≥ 5 the maxima of eq. (12) move
+    # inward from the ψ_i, and by symmetry one ψ_i suffices: search from it and part-way in.
+    def in_plane(points: np.ndarray) -> np.ndarray:
+        return reward(np.pad(points, ((0, 0), (0, dim - 2))))
+
+    _, optimum = refine_maximum(in_plane, np.array([1.0, 0.8, 0.6])[:, None] * optima[:1, :2])
     return _with_precisions(f"multimodal_d{dim}_k{n_optima}", dim, reward, optimum, spec)
 
 
@@ -396,7 +400,7 @@ def run_job(
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     problem = build_problem(problem_spec, seed, out, label)
     try:
-        budget = round(budget_per_dim * problem.dim)
+        budget = int(problem_spec.get("budget") or round(budget_per_dim * problem.dim))
         record, curve = run_one(problem, strategy_spec, label, seed, budget)
     finally:
         if problem.close is not None:
@@ -473,7 +477,10 @@ def run_benchmark(
 
     ``config``: ``problems`` (list of specs), ``strategies`` (label → ``{strategy, n, params}``, or
     ``"standard"``), ``seeds`` (an int: 0..k−1, or a list), ``budget_per_dim`` (rollouts per dimension),
-    optional ``groups`` (name → problem names) and ``name``.
+    optional ``groups`` (name → problem names), ``table_targets``/``ecdf_targets`` (target labels shown
+    in ert.md / counted in the ECDFs; default all), ``bbob`` (``functions``, ``dimensions``,
+    ``instances``: COCO problems added to ``problems``) and ``name``. A problem spec may override
+    ``seeds``, ``strategies`` (labels), ``budget_per_dim`` or give an absolute ``budget``.
     """
     from joblib import Parallel, delayed, parallel_backend
 
@@ -494,8 +501,8 @@ def run_benchmark(
     with _backend(backend, parallel_backend):
         runner = Parallel(n_jobs=jobs, return_as="generator_unordered" if backend == "loky" else "list")
         calls = (
-            delayed(run_job)(spec, config["strategies"][label], label, seed, config["budget_per_dim"],
-                             str(out), tensorboard)
+            delayed(run_job)(spec, config["strategies"][label], label, seed,
+                             spec.get("budget_per_dim", config["budget_per_dim"]), str(out), tensorboard)
             for spec, label, seed, _ in tasks
         )  # fmt: skip
         for record, rows in _progress(runner(calls), len(tasks), progress):
