@@ -18,6 +18,7 @@ from trainers.benchmark import (
     ecdf,
     ert,
     ert_markdown,
+    headline_markdown,
     paper_optima,
     precision_targets,
     run_benchmark,
@@ -70,6 +71,10 @@ def test_triples_divide_by_dimension_and_pool_problems() -> None:
     group_rows = text.split("## group g")[1]
     assert "| s | 7.5 (2/2) | 70 (1/2) |" in group_rows
     assert "| r | ∞ (0/1) | ∞ (0/1) |" in group_rows
+    headline = headline_markdown(records, {"g": {"a", "b"}}, ["s", "r"], ["t0"])
+    # the group column pools per dimension (7.5 as above); a problem's column is in rollouts
+    assert "| s | 7.5 (2/2) | 10 (1/1) | 50 (1/1) |" in headline
+    assert "| r | ∞ (0/1) | ∞ (0/1) | – |" in headline
 
 
 def test_precision_targets() -> None:

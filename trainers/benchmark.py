@@ -608,6 +608,8 @@ def write_outputs(
     order = list(config["strategies"])
     groups = _groups(records, config)
     (out / "ert.md").write_text(ert_markdown(records, config, groups, order, elapsed, jobs), encoding="utf-8")
+    headline = config.get("headline_targets", ("1%", "0.1%"))
+    (out / "headline.md").write_text(headline_markdown(records, groups, order, headline), encoding="utf-8")
     labels = config.get("ecdf_targets")
     plot_ecdf(records, out / "ecdf.png", f"{config['name']}: all problems", order, labels)
     for name, members in groups.items():
@@ -770,6 +772,39 @@ def _pooled(runs: Sequence[RunRecord], label: str) -> tuple[list[float | None], 
         hits.append(None if hit is None else hit / r.dim)
         spent.append(r.spent / r.dim)
     return hits, spent
+
+
+def headline_markdown(
+    records: Sequence[RunRecord], groups: Mapping[str, set[str]], order: Sequence[str], labels: Sequence[str]
+) -> str:
+    """The README's view: per target, one row per strategy and a column per group (pooled ERT / D) and
+    per problem (ERT in rollouts); cells ERT (successes/runs)."""
+    columns: list[tuple[str, list[RunRecord], bool]] = []
+    for name, members in groups.items():
+        chosen = [r for r in records if r.problem in members]
+        if chosen:
+            columns.append((f"{name} (ERT/D)", chosen, True))
+    columns += [(problem, runs, False) for (problem,), runs in _by(records, "problem").items()]
+    lines: list[str] = []
+    for label in labels:
+        lines += [f"### target {label}", "", "| strategy | " + " | ".join(c[0] for c in columns) + " |"]
+        lines.append("|---" * (1 + len(columns)) + "|")
+        for strategy in _ordered({r.strategy for r in records}, order):
+            cells = [_headline_cell([r for r in runs if r.strategy == strategy], label, per_dim)
+                     for _, runs, per_dim in columns]  # fmt: skip
+            lines.append(f"| {strategy} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _headline_cell(runs: Sequence[RunRecord], label: str, per_dim: bool) -> str:
+    hits, spent = _pooled(runs, label)
+    if not hits:
+        return "–"
+    if not per_dim:  # one problem: rollouts, not per dimension
+        hits = [None if h is None else h * runs[0].dim for h in hits]
+        spent = [s * runs[0].dim for s in spent]
+    return f"{_fmt(ert(hits, spent))} ({sum(h is not None for h in hits)}/{len(hits)})"
 
 
 def _collapse_table(records: Sequence[RunRecord], order: Sequence[str]) -> list[str]:
