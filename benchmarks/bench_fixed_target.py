@@ -11,8 +11,12 @@ Prints the wall time and the summed CPU time of the runs (the machine may be sha
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
+
+# Before numpy loads: a multi-threaded OpenBLAS on a busy machine makes each tiny solve ~10⁴× slower.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from trainers.benchmark import load_bench_config, run_benchmark
 

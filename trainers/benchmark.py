@@ -870,7 +870,13 @@ def add_arguments(parser: Any) -> None:
     """Arguments of ``dreps-gym bench CONFIG``."""
     parser.add_argument("config", type=Path, help="benchmark YAML, e.g. configs/bench_paper.yaml")
     parser.add_argument("--out", type=Path, help="output folder (default: runs/bench/<config name>)")
-    parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default: 2)")
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=2,
+        help="parallel processes (default: 2; 1 runs in this process: on a busy machine export "
+        "OPENBLAS_NUM_THREADS=1 first, a multi-threaded BLAS makes the tiny solves far slower)",
+    )
     parser.add_argument("--backend", choices=("loky", "ray"), default="loky", help="loky (default) or ray")
     parser.add_argument("--seeds", type=int, help="seeds 0..N-1 (default: the config's)")
     parser.add_argument("--resume", action="store_true", help="keep the runs in OUT/runs.jsonl, run the rest")
