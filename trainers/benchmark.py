@@ -38,7 +38,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -350,11 +349,17 @@ def run_one(
             break
         if record.spent + size > budget:
             break
-        thetas = strategy.ask(size)
-        rewards = problem.reward(thetas)
+        try:
+            thetas = strategy.ask(size)
+            rewards = problem.reward(thetas)
+            info = strategy.tell(thetas, rewards)
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
+            # a failing update ends this run, not the benchmark; the batch it drew is charged
+            record.stop = f"error: {type(err).__name__}: {err}"[:200]
+            record.spent += size
+            break
         record.spent += size
         record.best_reward = max(record.best_reward, float(np.max(rewards)))
-        info = strategy.tell(thetas, rewards)
         record.updates += 1
         guard = str(info.get("guard", "none"))
         record.guards[guard] = record.guards.get(guard, 0) + 1
@@ -396,8 +401,9 @@ def run_job(
     out: str,
     tensorboard: bool,
 ) -> tuple[RunRecord, list[tuple[int, int, float, float, float]]]:
-    """A worker's job: build the problem (seeded: BBOB instance), run, write TensorBoard, return the run."""
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    """A worker's job: build the problem (seeded: BBOB instance), run, write TensorBoard, return the run.
+
+    loky's workers run single-threaded BLAS (joblib sets it); tiny solves are far slower otherwise."""
     problem = build_problem(problem_spec, seed, out, label)
     try:
         budget = int(problem_spec.get("budget") or round(budget_per_dim * problem.dim))
