@@ -113,8 +113,8 @@ def refine_maximum(
 ) -> tuple[np.ndarray, float]:
     """The best local maximum of ``reward`` found by Nelder–Mead from each row of ``starts``.
 
-    Nelder–Mead because eq. (12) has cusps at its optima, where gradient methods stall; tolerances are far
-    below the finest benchmark target (0.01 % of the range).
+    Nelder–Mead: derivative-free, so kinks do not stall it; tolerances are far below the finest
+    benchmark target (0.01 % of the range).
     """
     best_x, best_value = starts[0], -np.inf
     for start in np.atleast_2d(starts):

@@ -105,7 +105,8 @@ def paper_optima(dim: int, n_optima: int, radius: float = 1.5) -> np.ndarray:
     """K optima on a regular polygon of the given radius in the first two coordinates (eq. 12 in N-D).
 
     TEMPORARY local helper: for K = 3 it equals ``envs.multimodal.default_optima(dim)``; switch it to
-    ``default_optima(dim, radius, n_optima=K)`` once that lands, so the layout has one implementation.
+    ``default_optima(dim, radius, n_optima=K)`` once that lands, so the layout has one implementation
+    (:func:`ray_maximum` finds the optimum of any symmetric layout, polygon or simplex).
     """
     angles = np.radians(90.0 + 360.0 * np.arange(n_optima) / n_optima)
     optima = np.zeros((n_optima, dim))
@@ -114,7 +115,6 @@ def paper_optima(dim: int, n_optima: int, radius: float = 1.5) -> np.ndarray:
 
 
 def _multimodal_problem(spec: Mapping[str, Any]) -> Problem:
-    from envs.functions import refine_maximum
     from envs.multimodal import multimodal_reward
 
     dim, n_optima = int(spec.get("dim", 2)), int(spec.get("n_optima", 3))
@@ -123,14 +123,24 @@ def _multimodal_problem(spec: Mapping[str, Any]) -> Problem:
     def reward(thetas: np.ndarray) -> np.ndarray:
         return multimodal_reward(thetas, optima)
 
-    # The optima lie in the first two coordinates, and so do the maxima (leaving the plane lengthens the
-    # distance to the nearest ψ_i first), so the search is 2-D. With K ≥ 5 the maxima of eq. (12) move
-    # inward from the ψ_i, and by symmetry one ψ_i suffices: search from it and part-way in.
-    def in_plane(points: np.ndarray) -> np.ndarray:
-        return reward(np.pad(points, ((0, 0), (0, dim - 2))))
+    return _with_precisions(f"multimodal_d{dim}_k{n_optima}", dim, reward, ray_maximum(reward, optima), spec)
 
-    _, optimum = refine_maximum(in_plane, np.array([1.0, 0.8, 0.6])[:, None] * optima[:1, :2])
-    return _with_precisions(f"multimodal_d{dim}_k{n_optima}", dim, reward, optimum, spec)
+
+def ray_maximum(reward: Callable[[np.ndarray], np.ndarray], optima: np.ndarray) -> float:
+    """The maximum of eq. (12) for a symmetric set of optima (any ψ_i maps onto any other).
+
+    With K ≥ 5 the maxima move inward from the ψ_i. The symmetries that fix ψ_0 fix its (unique nearby)
+    maximum too, so it lies on the ray from the optima's mean ψ̄ through ψ_0: a 1-D search.
+    """
+    from scipy.optimize import minimize_scalar
+
+    centre, direction = optima.mean(axis=0), optima[0] - optima.mean(axis=0)
+
+    def along(t: float) -> float:
+        return -float(reward((centre + t * direction)[None])[0])
+
+    result = minimize_scalar(along, bounds=(0.0, 1.5), method="bounded", options={"xatol": 1e-12})
+    return max(-float(result.fun), -along(1.0))
 
 
 def _function_problem(spec: Mapping[str, Any]) -> Problem:
