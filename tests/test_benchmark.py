@@ -191,3 +191,13 @@ def test_bench_cli_end_to_end(tmp_path: Path) -> None:
     assert "## multimodal_d2_k3 (D = 2)" in text and "| dreps-N10 |" in text
     assert any((out / "tb").rglob("events.out.tfevents.*"))
     assert main(["bench", str(tmp_path / "missing.yaml")]) == 2
+
+
+def test_premature_collapse_is_detected_and_ends_the_run() -> None:
+    # REPS at N = 10 on the 5-D task freezes within ~110 updates, short of the finest target
+    problem = build_problem({"kind": "multimodal", "dim": 5, "n_optima": 3})
+    spec = {"strategy": "reps", "n": 10, "params": {"n_reuse": 40}}
+    record, curve = run_one(problem, spec, "reps-N10", 0, 2500)
+    assert record.stop == "collapsed" and record.collapsed and record.hits_mean[-1] is None
+    assert record.spent < 2500 and curve.rows[-1][4] < 1e-8 * curve.rows[0][4]
+    assert sum(record.guards.values()) == record.updates
