@@ -11,10 +11,8 @@ seeds: 20
 budget_per_dim: 250
 strategies: standard
 problems:
-  # bottle rollouts cost ~1 ms each (5000 per run): the paper's N = 50 and its neighbours
+  # the paper's N = 50 and its neighbours (a run costs ~1.5 s CPU)
   - {kind: bottles, budget: 5000, group: "WAM",
      strategies: [reps-N20, reps-N50, reps-N100, ndreps-N50, dreps-N20, dreps-N50, dreps-N100, cmaes-default,
                   cmaes-N50, random]}
-  # circle rollouts cost ~5 ms each (1500 per run): a smaller line-up and 10 seeds
-  - {kind: circle, budget: 1500, group: "WAM", seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9],
-     strategies: [reps-N20, reps-N50, ndreps-N50, dreps-N20, dreps-N50, cmaes-default, cmaes-N50, random]}
+  - {kind: circle, budget: 1500, group: "WAM"}
