@@ -11,8 +11,5 @@ seeds: 20
 budget_per_dim: 250
 strategies: standard
 problems:
-  # the paper's N = 50 and its neighbours (a run costs ~1.5 s CPU)
-  - {kind: bottles, budget: 5000, group: "WAM",
-     strategies: [reps-N20, reps-N50, reps-N100, ndreps-N50, dreps-N20, dreps-N50, dreps-N100, cmaes-default,
-                  cmaes-N50, random]}
+  - {kind: bottles, budget: 5000, group: "WAM"}
   - {kind: circle, budget: 1500, group: "WAM"}
