@@ -848,6 +848,19 @@ def _collapse_table(records: Sequence[RunRecord], order: Sequence[str]) -> list[
     return [*lines, ""]
 
 
+#: One colour map per strategy family; darker = larger N (in the order of the line-up).
+FAMILY_COLOURS = {"reps": "Blues", "ndreps": "Greens", "dreps": "Reds", "cmaes": "Purples", "random": "Greys"}
+
+
+def _line_style(name: str, names: Sequence[str], plt: Any) -> tuple[Any, str]:
+    """Colour by family (the label's prefix before "-"), shade by position in the family; pycma dashed."""
+    family = name.split("-")[0]
+    members = [n for n in names if n.split("-")[0] == family]
+    shade = 0.45 + 0.5 * members.index(name) / max(len(members) - 1, 1)
+    cmap = plt.get_cmap(FAMILY_COLOURS.get(family, "Oranges"))
+    return cmap(shade if family != "random" else 0.6), "--" if family == "cmaes" else "-"
+
+
 def plot_ecdf(
     records: Sequence[RunRecord],
     path: Path,
@@ -862,13 +875,16 @@ def plot_ecdf(
     import matplotlib.pyplot as plt
 
     per_strategy = triples(records, labels=labels)
-    figure, axis = plt.subplots(figsize=(7.5, 4.8))
+    figure, axis = plt.subplots(figsize=(8, 5))
     largest = max((r.budget / r.dim for r in records), default=10.0)
-    for name in _ordered(per_strategy, order):
+    names = _ordered(per_strategy, order)
+    for name in names:
         x, y = ecdf(per_strategy[name])
-        xs = np.concatenate([[0.5], x, [largest]])
+        # runtime 0 (the initial mean already there) sits at the left edge of the log axis
+        xs = np.concatenate([[0.5], np.maximum(x, 0.5), [largest]])
         ys = np.concatenate([[0.0], y, [y[-1] if len(y) else 0.0]])
-        axis.step(xs, ys, where="post", label=name, linestyle="--" if name.startswith("cmaes") else "-")
+        colour, style = _line_style(name, names, plt)
+        axis.step(xs, ys, where="post", label=name, color=colour, linestyle=style)
     n_triples = len(next(iter(per_strategy.values()), []))
     axis.set(
         xscale="log", xlabel="rollouts / D", ylabel="fraction of (problem, target, seed) reached",
