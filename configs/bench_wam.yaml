@@ -11,5 +11,9 @@ seeds: 20
 budget_per_dim: 250
 strategies: standard
 problems:
-  - {kind: bottles, budget: 5000, group: "WAM"}
-  - {kind: circle, budget: 1500, group: "WAM"}
+  # A reduced line-up (a run costs ~0.5 s CPU, but the shared machine gave ~10 s wall per run):
+  - {kind: bottles, budget: 5000, group: "WAM",
+     strategies: [reps-N20, reps-N50, reps-N100, ndreps-N50, dreps-N20, dreps-N50, dreps-N100, cmaes-default,
+                  cmaes-N50, random]}
+  - {kind: circle, budget: 1500, group: "WAM", seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9],
+     strategies: [reps-N50, dreps-N50, cmaes-default, cmaes-N50, random]}
