@@ -10,7 +10,9 @@ import pytest
 from trainers.compare import CSV_COLUMNS, compare, quick_config
 from trainers.config import load_config
 
-CONFIGS = sorted(Path(__file__).resolve().parents[1].joinpath("configs").glob("*.yaml"))
+# bench_*.yaml are fixed-target benchmark configs (trainers/benchmark.py), not training configs
+_ALL_CONFIGS = Path(__file__).resolve().parents[1].joinpath("configs").glob("*.yaml")
+CONFIGS = sorted(p for p in _ALL_CONFIGS if not p.stem.startswith("bench_"))
 
 
 @pytest.mark.parametrize("config_path", CONFIGS, ids=[p.stem for p in CONFIGS])
