@@ -21,6 +21,7 @@ from typing import Any
 #: Sub-commands defined in their own modules: (name, module with add_arguments/run, one-line help).
 COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("replay", "trainers.replay", "run a saved model, print its result, write a GIF/PNG"),
+    ("bench", "trainers.benchmark", "fixed-target benchmark: ERT, runtime ECDFs, COCO/BBOB"),
 )
 
 DESCRIPTION = """\
@@ -33,6 +34,7 @@ Commands:
   plot RUN_DIR     re-draw the curves of finished compare folders (no re-run)
   validate CONFIG  check a config and print what it would run
   replay MODEL     run a saved policy: print reward and info, write a GIF of the motion (PNG in 2-D)
+  bench CONFIG     fixed-target benchmark: ERT and runtime ECDFs per target, COCO/BBOB
 
 Strategies: {strategies} (case-insensitive).
 

@@ -12,11 +12,12 @@ from trainers.config import load_config
 
 #: The Gymnasium-task configs (envs/wrappers.py) run minutes-long episodes and carry ARS instead of the
 #: one-step SB3 agents; tests/test_ars.py and tests/test_wrappers.py cover their compare path.
+#: bench_*.yaml are fixed-target benchmark configs (trainers/benchmark.py), not training configs.
 GYM_CONFIGS = {"pendulum", "mountaincar", "swimmer", "hopper", "halfcheetah"}
 CONFIGS = sorted(
     p
     for p in Path(__file__).resolve().parents[1].joinpath("configs").glob("*.yaml")
-    if p.stem not in GYM_CONFIGS
+    if p.stem not in GYM_CONFIGS and not p.stem.startswith("bench_")
 )
 
 
