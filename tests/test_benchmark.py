@@ -19,7 +19,6 @@ from trainers.benchmark import (
     ert,
     ert_markdown,
     headline_markdown,
-    paper_optima,
     precision_targets,
     run_benchmark,
     run_one,
@@ -105,10 +104,13 @@ def test_functions_reject_bad_input() -> None:
         make_function("sphere", 0)
 
 
-def test_paper_task_optimum_and_k3_layout() -> None:
-    from envs.multimodal import default_optima
+def test_paper_task_optimum_and_nd_layout() -> None:
+    from envs.multimodal import MultimodalEnv
 
-    np.testing.assert_allclose(paper_optima(4, 3), default_optima(4))
+    for dim, n_optima in ((5, 3), (5, 5), (10, 5)):  # the harness' optimum is the env's
+        problem = build_problem({"kind": "multimodal", "dim": dim, "n_optima": n_optima})
+        optimum = MultimodalEnv(dim=dim, n_optima=n_optima).optimum_reward
+        assert problem.targets[-1].level <= optimum + 1e-6
     problem = build_problem({"kind": "multimodal", "dim": 2})
     assert problem.targets[0].label == "5%"
     # eq. (12) with the triangle peaks at the optima: ≈ -10.98

@@ -101,24 +101,11 @@ def precision_targets(
     return tuple(Target(f"{100 * p:g}%", optimum - p * (optimum - initial)) for p in precisions)
 
 
-def paper_optima(dim: int, n_optima: int, radius: float = 1.5) -> np.ndarray:
-    """K optima on a regular polygon of the given radius in the first two coordinates (eq. 12 in N-D).
-
-    TEMPORARY local helper: for K = 3 it equals ``envs.multimodal.default_optima(dim)``; switch it to
-    ``default_optima(dim, radius, n_optima=K)`` once that lands, so the layout has one implementation
-    (:func:`ray_maximum` finds the optimum of any symmetric layout, polygon or simplex).
-    """
-    angles = np.radians(90.0 + 360.0 * np.arange(n_optima) / n_optima)
-    optima = np.zeros((n_optima, dim))
-    optima[:, 0], optima[:, 1] = radius * np.cos(angles), radius * np.sin(angles)
-    return optima
-
-
 def _multimodal_problem(spec: Mapping[str, Any]) -> Problem:
-    from envs.multimodal import multimodal_reward
+    from envs.multimodal import default_optima, multimodal_reward
 
     dim, n_optima = int(spec.get("dim", 2)), int(spec.get("n_optima", 3))
-    optima = paper_optima(dim, n_optima)
+    optima = default_optima(dim, n_optima=n_optima)
 
     def reward(thetas: np.ndarray) -> np.ndarray:
         return multimodal_reward(thetas, optima)
@@ -402,6 +389,20 @@ def _mark_hits(hits: list[int | None], levels: np.ndarray, reward: float, spent:
             hits[i] = spent
 
 
+def _pool_job(
+    problem_spec: Mapping[str, Any],
+    label: str,
+    seed: int,
+    strategy_spec: Mapping[str, Any],
+    budget_per_dim: float,
+    out: str,
+    tensorboard: bool,
+) -> tuple[RunRecord, list[tuple[int, int, float, float, float]]]:
+    """:func:`run_job` with the pool's argument order (label and seed second and third, as its failure
+    records read them)."""
+    return run_job(problem_spec, strategy_spec, label, seed, budget_per_dim, out, tensorboard)
+
+
 def run_job(
     problem_spec: Mapping[str, Any],
     strategy_spec: Mapping[str, Any],
@@ -498,9 +499,8 @@ def run_benchmark(
     ``instances``: COCO problems added to ``problems``) and ``name``. A problem spec may override
     ``seeds``, ``strategies`` (labels), ``budget_per_dim`` or give an absolute ``budget``.
     """
-    from joblib import Parallel, delayed, parallel_backend
-
-    from trainers.compare import _backend, _progress
+    from trainers.compare import _progress_bar
+    from trainers.pools import JobFailure, make_pool
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -511,19 +511,27 @@ def run_benchmark(
         store.write_text("", encoding="utf-8")
         (out / "curves.csv").write_text(",".join(CURVE_COLUMNS) + "\n", encoding="utf-8")
     done_keys = {r.key for r in done}
-    tasks = [t for t in _tasks(config) if (t[3], t[1], t[2]) not in done_keys]
+    tasks = [
+        (spec, label, seed, config["strategies"][label],
+         spec.get("budget_per_dim", config["budget_per_dim"]), str(out), tensorboard)
+        for spec, label, seed, name in _tasks(config) if (name, label, seed) not in done_keys
+    ]  # fmt: skip
     started = time.perf_counter()
     records = list(done)
-    with _backend(backend, parallel_backend):
-        runner = Parallel(n_jobs=jobs, return_as="generator_unordered" if backend == "loky" else "list")
-        calls = (
-            delayed(run_job)(spec, config["strategies"][label], label, seed,
-                             spec.get("budget_per_dim", config["budget_per_dim"]), str(out), tensorboard)
-            for spec, label, seed, _ in tasks
-        )  # fmt: skip
-        for record, rows in _progress(runner(calls), len(tasks), progress):
-            _append(store, out / "curves.csv", record, rows)
-            records.append(record)
+    bar = _progress_bar(len(tasks), progress)
+    try:
+        for task, outcome in make_pool(backend, jobs, _pool_job).run(tasks, timeout=None):
+            if isinstance(outcome, JobFailure):  # recorded nowhere else: say it, the others go on
+                print(f"bench: {task[1]} seed {task[2]} on {problem_name(task[0])} failed: {outcome.error}")
+            else:
+                record, rows = outcome
+                _append(store, out / "curves.csv", record, rows)
+                records.append(record)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
     elapsed = time.perf_counter() - started
     write_outputs(records, out, config, elapsed, jobs)
     return records

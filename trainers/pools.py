@@ -121,11 +121,29 @@ def _serve(connection: multiprocessing.connection.Connection, function: Callable
             connection.send(outcome)
 
 
+#: BLAS thread variables a worker starts with: the jobs are single-threaded numpy on small matrices,
+#: which threaded BLAS only slows (3-8x measured on 2 cores: the workers' threads contend), as loky does.
+_WORKER_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _single_threaded_children() -> Iterator[None]:
+    """Processes started inside inherit one BLAS thread each (unless the user set a count)."""
+    added = [name for name in _WORKER_THREADS if name not in os.environ]
+    os.environ.update(dict.fromkeys(added, "1"))
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
+
+
 class _Worker:
     def __init__(self, context: Any, function: Callable[..., Any]) -> None:
         self.connection, child = context.Pipe()
         self.process = context.Process(target=_serve, args=(child, function), daemon=True)
-        self.process.start()
+        with _single_threaded_children():
+            self.process.start()
         child.close()
         self.started_at: float | None = None
         self.stopped = False
@@ -259,12 +277,13 @@ class RayPool(JobPool):
 BACKENDS = ("local", "ray")
 
 
-def make_pool(backend: str, size: int) -> JobPool:
-    """The pool of ``backend`` running :func:`trainers.compare.run_job` (``loky``: the old name of local)."""
-    from trainers.compare import run_job
-
+def make_pool(backend: str, size: int, function: Callable[..., Any] | None = None) -> JobPool:
+    """The pool of ``backend`` running ``function`` (a module-level function, so that workers can import
+    it; default :func:`trainers.compare.run_job`). ``loky`` is the old name of ``local``."""
+    if function is None:
+        from trainers.compare import run_job as function
     if backend in ("local", "loky"):
-        return LocalPool(size, run_job)
+        return LocalPool(size, function)
     if backend == "ray":
-        return RayPool(size, run_job)
+        return RayPool(size, function)
     raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
