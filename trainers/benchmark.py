@@ -250,6 +250,10 @@ def standard_strategies(
     for family in families:
         for n in ns:
             specs[f"{family}-N{n}"] = {"strategy": family, "n": n, "params": {"n_reuse": reuse * n}}
+    if "dreps" in families:  # the paper's DREPS beside the improved default (issue 12's ablation)
+        for n in ns:
+            params = {"n_reuse": reuse * n, "variant": "paper"}
+            specs[f"dreps-paper-N{n}"] = {"strategy": "dreps", "n": n, "params": params}
     specs["cmaes-default"] = {"strategy": "cmaes", "n": "default", "params": {}}
     for n in ns:
         specs[f"cmaes-N{n}"] = {"strategy": "cmaes", "n": n, "params": {}}
