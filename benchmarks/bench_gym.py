@@ -299,7 +299,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--strategies", nargs="*", default=None)
-    parser.add_argument("--out", type=Path, default=None, help="output folder (default docs/results/gym/CONFIG)")
+    parser.add_argument("--out", type=Path, default=None, help="output (default docs/results/gym/NAME)")
     parser.add_argument("--throughput", action="store_true", help="measure the vector-env speed-up instead")
     parser.add_argument("--repeats", type=int, default=3, help="throughput: best of this many timings")
     parser.add_argument("--report", action="store_true", help="only re-write summary.md and curves.png")
