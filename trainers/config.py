@@ -340,13 +340,13 @@ def _check_strategy_params(name: str, params: dict[str, Any], key: str) -> None:
             raise ConfigError(
                 f"{key}.{unknown[0]}: unknown parameter (allowed: {', '.join(sorted(defaults))})"
             )
+    _check_cma_options(params.get("cma_options"), key)  # first: it names the option and suggests one
     try:
         cls(np.zeros(2), np.eye(2), seed=0, **params)
     except (TypeError, ValueError) as err:
         bad = next((p for p in params if p in str(err)), None)
         where = f"{key}.{bad}" if bad else key
         raise ConfigError(f"{where}: invalid value: {err}") from None
-    _check_cma_options(params.get("cma_options"), key)
 
 
 def _check_cma_options(options: Any, key: str) -> None:
