@@ -32,13 +32,14 @@ def test_quick_compare_writes_the_four_outputs(config_path: Path, tmp_path: Path
     with (tmp_path / "curves.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert tuple(rows[0]) == CSV_COLUMNS
-    assert len(rows) == len(names) * 3  # the initial policy and two updates
-    assert {row["update"] for row in rows} == {"0", "1", "2"}
-    assert [row["rollouts"] for row in rows[:3]] == [
-        "0",
-        str(config["n_rollouts"]),
-        str(2 * config["n_rollouts"]),
-    ]
+    budget = 2 * config["n_rollouts"]
+    for name in names:
+        own = [int(row["rollouts"]) for row in rows if row["strategy"] == name]
+        if name == "cmaes":  # pycma's default population: more, smaller updates for the same budget
+            step = own[1]
+            assert own == [k * step for k in range(len(own))] and own[-2] < budget <= own[-1]
+        else:  # the initial policy and two updates of N rollouts
+            assert own == [0, config["n_rollouts"], budget], name
     assert len({row["reward"] for row in rows if row["update"] == "0"}) == 1  # one shared start, SB3 too
     assert all(float(row["wall_time"]) >= 0 and int(row["env_steps"]) >= int(row["rollouts"]) for row in rows)
     assert (tmp_path / "curves.png").stat().st_size > 10_000
