@@ -38,7 +38,7 @@ def run_trainer(config: dict[str, Any], strategy: str, seed: int) -> list[Row]:
     """A REPS-family / CMA-ES / random-search run through :class:`trainers.trainer.EpisodicTrainer`."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from trainers.trainer import EpisodicTrainer, importable_id
+    from trainers.compare import make_trainer
 
     started = time.perf_counter()
     rows: list[Row] = []
@@ -58,7 +58,7 @@ def run_trainer(config: dict[str, Any], strategy: str, seed: int) -> list[Row]:
             return True
 
         def _on_rollout_end(self) -> None:
-            episodes = self.num_timesteps - self.model.n_rollouts
+            episodes = self.num_timesteps - self.model.rollouts_per_update
             reward = float(self.locals["policy_mean_reward"])
             rows.append(
                 _row(strategy, seed, len(rows), episodes, self.env_steps, reward, self.best_before, started)
@@ -67,18 +67,7 @@ def run_trainer(config: dict[str, Any], strategy: str, seed: int) -> list[Row]:
             self.batch_steps = 0
             self.best_before = self.best
 
-    params = dict(config["strategies"][strategy])
-    model = EpisodicTrainer(
-        importable_id(config["env"]["id"]),
-        strategy=strategy,
-        n_rollouts=config["n_rollouts"],
-        init_mean=config.get("init_mean"),
-        init_std=config["init_std"],
-        seed=seed,
-        env_kwargs=config["env"]["kwargs"],
-        image_interval=0,
-        **params,
-    )
+    model = make_trainer(config, strategy, seed)
     recorder = Recorder()
     model.learn(config["n_rollouts"] * config["updates"], callback=recorder, log_interval=0)
     final = model.policy_mean_reward()

@@ -196,24 +196,29 @@ def _run_dir(model: Any) -> Path | None:
     return Path(folder) if folder else None
 
 
-def _train_episodic(job: _Job) -> RunResult:
-    config, strategy, seed, tb_dir, params, options = job.fields()
+def make_trainer(config: Mapping[str, Any], strategy: str, seed: int, **settings: Any) -> Any:
+    """The ``EpisodicTrainer`` of one (strategy, seed) run of a validated config; ``settings`` are the
+    trainer's own keywords (``tensorboard_log``, ``verbose``, ``n_envs``, ...) and the strategy's
+    parameters, overriding the config's."""
     from trainers.trainer import EpisodicTrainer, importable_id
 
-    model = EpisodicTrainer(
+    return EpisodicTrainer(
         importable_id(config["env"]["id"]),
         strategy=strategy,
         n_rollouts=config["n_rollouts"],
         init_mean=config.get("init_mean"),
         init_std=config["init_std"],
-        tensorboard_log=tb_dir,
         seed=seed,
-        verbose=options.verbose,
-        n_envs=options.n_envs,
         env_kwargs=config["env"]["kwargs"],
         image_interval=0,
-        **params,
+        **{**config["strategies"].get(strategy, {}), **settings},
     )
+
+
+def _train_episodic(job: _Job) -> RunResult:
+    config, strategy, seed, tb_dir, params, options = job.fields()
+    settings = {"tensorboard_log": tb_dir, "verbose": options.verbose, "n_envs": options.n_envs}
+    model = make_trainer(config, strategy, seed, **settings, **params)
     trace = _trace_callback(config["n_rollouts"], first_dump=True)
     curve: list[tuple[int, float, int, float]] = []
     previous = [0, 0.0]  # env steps and time when the policy that drew this batch came to be
