@@ -237,3 +237,22 @@ def test_the_mujoco_swimmer_task_has_18_parameters_and_passes_the_checker() -> N
     gym_check_env(env.unwrapped, skip_render_check=True)
     env.reset(seed=0)
     assert env.step(np.zeros(18))[4]["env_steps"] == 1000
+
+
+def test_a_model_file_carries_the_observation_normaliser(tmp_path: Any) -> None:
+    """The linear policy's running statistics are part of what a trained model is: save and load keep
+    them exactly (load's seeded reset would otherwise start them afresh), and learning goes on from them."""
+    from trainers import DREPS
+
+    model = DREPS("dreps_gym/MountainCarContinuous-linear-v0", n_rollouts=4, n_reuse=8, seed=0)
+    model.learn(total_timesteps=8)
+    saved = model.get_env().envs[0].unwrapped.get_normalizer_state()
+    assert saved["count"] > 0
+    model.save(tmp_path / "m.zip")
+    loaded = DREPS.load(tmp_path / "m.zip", env="dreps_gym/MountainCarContinuous-linear-v0")
+    restored = loaded.get_env().envs[0].unwrapped.get_normalizer_state()
+    for key, value in saved.items():
+        np.testing.assert_array_equal(restored[key], value)
+    loaded.learn(total_timesteps=4, reset_num_timesteps=False)  # learning goes on from the saved statistics
+    grown = loaded.get_env().envs[0].unwrapped.get_normalizer_state()["count"]
+    assert grown > saved["count"]

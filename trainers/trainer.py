@@ -101,6 +101,10 @@ _DONES.flags.writeable = False
 
 
 # ---------------------------------------------------------------------------------------------- helpers
+#: Prefix of the env's observation-normaliser arrays in a model file.
+_NORMALIZER = "env.normalizer."
+
+
 def importable_id(env_id: str) -> str:
     """``module:id`` form of ``env_id``, so a fresh worker process registers the id before making it.
 
@@ -770,7 +774,17 @@ class EpisodicTrainer:
         }
         arrays = {"init_mean": self.init_mean, "init_std": self.init_std}
         arrays.update({f"strategy.{key}": np.asarray(value) for key, value in strategy_arrays.items()})
+        normalizer = self._env_with("get_normalizer_state")
+        if normalizer is not None:  # e.g. the linear policy's running observation statistics (ARS V2)
+            state = normalizer.get_normalizer_state()
+            arrays.update({f"{_NORMALIZER}{key}": np.asarray(value) for key, value in state.items()})
         return data, arrays
+
+    def _env_with(self, method: str) -> Any:
+        """The in-process env (unwrapped) when it has ``method``, else None (SubprocVecEnv workers keep
+        their own state, which a model file cannot hold)."""
+        env = self._batch_env.unwrapped if self._batch_env is not None else None
+        return env if env is not None and callable(getattr(env, method, None)) else None
 
     def _strategy_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         if not (hasattr(self.strategy, "get_state") and hasattr(self.strategy, "set_state")):
@@ -836,6 +850,16 @@ class EpisodicTrainer:
         saved_id = data.get("env_id")
         if self.env_id is None and isinstance(saved_id, str):
             self.env_id = saved_id
+        self._restore_normalizer(name, arrays)
+
+    def _restore_normalizer(self, name: str, arrays: Mapping[str, np.ndarray]) -> None:
+        """Put a saved observation normaliser back into the env, after ``set_env``'s seeded reset (which
+        empties it); a file without one leaves the env's as it is."""
+        state = {k[len(_NORMALIZER) :]: v for k, v in arrays.items() if k.startswith(_NORMALIZER)}
+        env = self._env_with("set_normalizer_state")
+        if state and env is not None:
+            with field_errors(name, "env.normalizer"):
+                env.set_normalizer_state(state)
 
     @classmethod
     def _strategy_to_load(
