@@ -22,6 +22,7 @@ import numpy as np
 from timing import call_times, median_time
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
+from dreps_gym.adaptation import PAPER_FIT, FitRule
 from envs.multimodal import MultimodalEnv
 
 PAPER_CLUSTERING_SECONDS = 0.52
@@ -47,12 +48,16 @@ def _pooled_median(functions: list, repeats: int) -> float:
 def main() -> None:
     problems = [update_problem(seed=seed) for seed in range(N_PROBLEMS)]
 
-    def dreps_update(policy: Gaussian, thetas: np.ndarray, rewards: np.ndarray) -> dict:
+    def dreps_update(
+        policy: Gaussian, thetas: np.ndarray, rewards: np.ndarray, fit_rule: FitRule = PAPER_FIT
+    ) -> dict:
         low, high = cluster_samples(thetas, rewards, policy, n_clusters=6, n_low=4, n_high=1)
-        return update_policy(thetas, rewards, policy, low=low, high=high, nu_min=0.002)[1]
+        return update_policy(thetas, rewards, policy, low=low, high=high, nu_min=0.002, fit_rule=fit_rule)[1]
 
     infos = [dreps_update(*problem) for problem in problems]
     dreps_s = _pooled_median([partial(dreps_update, *problem) for problem in problems], 50)
+    improved = FitRule(rate="ess")  # the default of the dreps strategy (variant="improved")
+    improved_s = _pooled_median([partial(dreps_update, *p, fit_rule=improved) for p in problems], 50)
     cluster_s = _pooled_median(
         [
             partial(cluster_samples, thetas, rewards, policy, n_clusters=6, n_low=4, n_high=1)
@@ -75,6 +80,7 @@ def main() -> None:
     print("| measurement (N=50, D=20) | median | target |")
     print("|---|---|---|")
     print(f"| DREPS update (clustering + dual + WMLE + guard) | {dreps_s * 1e3:.3f} ms | ≤ 2 ms |")
+    print(f"| DREPS update, improved fit (the default) | {improved_s * 1e3:.3f} ms | ≤ 2 ms |")
     print(
         f"| clustering alone (both passes) | {cluster_s * 1e3:.3f} ms "
         f"| paper 520 ms in MATLAB: {PAPER_CLUSTERING_SECONDS / cluster_s:,.0f}× faster |"

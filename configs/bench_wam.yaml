@@ -13,7 +13,7 @@ strategies: standard
 problems:
   # A reduced line-up (a run costs ~0.5 s CPU, but the shared machine gave ~10 s wall per run):
   - {kind: bottles, budget: 5000, group: "WAM",
-     strategies: [reps-N20, reps-N50, reps-N100, ndreps-N50, dreps-N20, dreps-N50, dreps-N100, cmaes-default,
-                  cmaes-N50, random]}
+     strategies: [reps-N20, reps-N50, reps-N100, ndreps-N50, dreps-N20, dreps-N50, dreps-N100, dreps-paper-N50,
+                  cmaes-default, cmaes-ipop, cmaes-N50, random]}
   - {kind: circle, budget: 1500, group: "WAM", seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9],
-     strategies: [reps-N50, dreps-N50, cmaes-default, cmaes-N50, random]}
+     strategies: [reps-N50, dreps-N50, dreps-paper-N50, cmaes-default, cmaes-ipop, cmaes-N50, random]}
