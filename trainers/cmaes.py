@@ -65,10 +65,7 @@ def check_cma_options(options: Any) -> dict[str, Any]:
         return {}
     if not isinstance(options, Mapping):
         raise TypeError(f"cma_options must be a mapping of pycma options, got {type(options).__name__}")
-    import cma
-
-    known = cma.CMAOptions()
-    unknown = sorted(str(k) for k in options if k not in known)
+    unknown = sorted(unknown_cma_options(options))
     if unknown:
         raise ValueError(f"cma_options: unknown pycma option(s) {unknown} (see cma.CMAOptions())")
     for key, value in options.items():
@@ -80,6 +77,19 @@ def check_cma_options(options: Any) -> dict[str, Any]:
                 f"got {type(value).__name__}"
             )
     return dict(options)
+
+
+def unknown_cma_options(options: Mapping[str, Any]) -> dict[str, list[str]]:
+    """The names in ``options`` that pycma does not know, each with up to three known names it may mean
+    (same first four letters). pycma itself checks them only when the first population is asked for."""
+    import cma
+
+    known = sorted(cma.CMAOptions())
+    return {
+        str(name): [k for k in known if k.lower().startswith(str(name).lower()[:4])][:3]
+        for name in options
+        if name not in known
+    }
 
 
 def _is_plain(value: Any) -> bool:

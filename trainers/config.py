@@ -350,14 +350,11 @@ def _check_strategy_params(name: str, params: dict[str, Any], key: str) -> None:
 
 
 def _check_cma_options(options: Any, key: str) -> None:
-    """pycma checks its option names only once the first population is asked for; check them now."""
+    """Name the first option pycma does not know, with a suggestion (before the strategy is built)."""
     if not isinstance(options, Mapping) or not options:
         return
-    import cma
+    from trainers.cmaes import unknown_cma_options
 
-    known = set(cma.CMAOptions())
-    for option in options:
-        if option not in known:
-            near = [k for k in sorted(known) if k.lower().startswith(str(option).lower()[:4])]
-            hint = f"; did you mean {', '.join(near[:3])}?" if near else ""
-            raise ConfigError(f"{key}.cma_options.{option}: not a pycma option{hint}")
+    for option, near in unknown_cma_options(options).items():
+        hint = f"; did you mean {', '.join(near)}?" if near else ""
+        raise ConfigError(f"{key}.cma_options.{option}: not a pycma option{hint}")
