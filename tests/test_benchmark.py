@@ -20,6 +20,7 @@ from trainers.benchmark import (
     ert_markdown,
     headline_markdown,
     precision_targets,
+    ratio_markdown,
     run_benchmark,
     run_one,
     runtime_quantiles,
@@ -74,6 +75,39 @@ def test_triples_divide_by_dimension_and_pool_problems() -> None:
     # the group column pools per dimension (7.5 as above); a problem's column is in rollouts
     assert "| s | 7.5 (2/2) | 10 (1/1) | 50 (1/1) |" in headline
     assert "| r | ∞ (0/1) | ∞ (0/1) | – |" in headline
+
+
+def test_ratios_by_hand() -> None:
+    records = [
+        _record("a", "s", 0, 2, [10, None], 100),
+        _record("a", "r", 0, 2, [20, None], 100),
+        _record("a", "q", 0, 2, [40, 60], 100),
+        _record("a", "never", 0, 2, [None, None], 100),
+    ]
+    ratios = [
+        {"name": "s/r", "strategy": "s", "reference": ["r"]},
+        {"name": "s/best", "strategy": ["s"], "reference": ["q", "r"]},
+        {"strategy": "never", "reference": "r"},
+    ]
+    text = ratio_markdown(records, {"g": {"a"}}, ratios, ["t0", "t1"])
+    # t0: ERT/D s = 5, r = 10, q = 20 -> s/r 0.5, s/best(r) 0.5; never/r ∞
+    assert "| s/r | s/best | never / r |" in text
+    assert "| g | 0.50 (1 : 1) | 0.50 (1 : 1) | ∞ (0 : 1) |" in text.split("## target t1")[0]
+    # t1: only q succeeds (ERT/D 30): s/r "–", s/best ∞, never/r "–"
+    assert "| g | – (0 : 0) | ∞ (0 : 1) | – (0 : 0) |" in text.split("## target t1")[1]
+    only_strategy = ratio_markdown(records, {"g": {"a"}}, [{"strategy": "q", "reference": "r"}], ["t1"])
+    assert "| g | 0 (1 : 0) |" in only_strategy
+
+
+def test_ratio_config_is_checked() -> None:
+    from trainers.benchmark import normalise_config
+
+    base = {"problems": [{"kind": "multimodal"}], "strategies": {"a": {"strategy": "reps"}}}
+    normalise_config({**base, "ratios": [{"strategy": "a", "reference": ["a"]}]})
+    with pytest.raises(ValueError, match="unknown strategies"):
+        normalise_config({**base, "ratios": [{"strategy": "a", "reference": ["b"]}]})
+    with pytest.raises(ValueError, match="'strategy' and 'reference'"):
+        normalise_config({**base, "ratios": [{"strategy": "a"}]})
 
 
 def test_precision_targets() -> None:

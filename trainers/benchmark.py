@@ -498,7 +498,8 @@ def run_benchmark(
 
     ``config``: ``problems`` (list of specs), ``strategies`` (label → ``{strategy, n, params}``, or
     ``"standard"``), ``seeds`` (an int: 0..k−1, or a list), ``budget_per_dim`` (rollouts per dimension),
-    optional ``groups`` (name → problem names), ``table_targets``/``ecdf_targets`` (target labels shown
+    optional ``groups`` (name → problem names), ``ratios`` (ERT ratios written to ``ratios.md``, see
+    :func:`ratio_markdown`), ``table_targets``/``ecdf_targets`` (target labels shown
     in ert.md / counted in the ECDFs; default all), ``bbob`` (``functions``, ``dimensions``,
     ``instances``: COCO problems added to ``problems``) and ``name``. A problem spec may override
     ``seeds``, ``strategies`` (labels), ``budget_per_dim`` or give an absolute ``budget``.
@@ -558,6 +559,7 @@ def normalise_config(config: Mapping[str, Any]) -> dict[str, Any]:
     for label, spec in cfg["strategies"].items():
         if not isinstance(spec, Mapping) or "strategy" not in spec:
             raise ValueError(f"strategy {label!r} needs a mapping with a 'strategy' name")
+    _check_ratios(cfg.get("ratios", []), cfg["strategies"])
     seeds = cfg.get("seeds", 20)
     cfg["seeds"] = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
     if not cfg["seeds"]:
@@ -568,6 +570,20 @@ def normalise_config(config: Mapping[str, Any]) -> dict[str, Any]:
     cfg["budget_per_dim"] = budget
     cfg.setdefault("name", "bench")
     return cfg
+
+
+def _check_ratios(ratios: Any, strategies: Mapping[str, Any]) -> None:
+    """Each ratio entry needs a ``strategy`` and a ``reference``, naming strategies of the config."""
+    if not isinstance(ratios, list):
+        raise ValueError(f"ratios must be a list of {{strategy, reference}} mappings, got {ratios!r}")
+    for entry in ratios:
+        if not isinstance(entry, Mapping) or not {"strategy", "reference"} <= set(entry):
+            raise ValueError(f"each ratio needs 'strategy' and 'reference', got {entry!r}")
+        for key in ("strategy", "reference"):
+            names = [entry[key]] if isinstance(entry[key], str) else list(entry[key])
+            unknown = [n for n in names if n not in strategies]
+            if not names or unknown:
+                raise ValueError(f"ratio {key} names unknown strategies {unknown or names!r}")
 
 
 def _tasks(config: Mapping[str, Any]) -> list[tuple[dict[str, Any], str, int, str]]:
@@ -638,6 +654,9 @@ def write_outputs(
     (out / "ert.md").write_text(ert_markdown(records, config, groups, order, elapsed, jobs), encoding="utf-8")
     headline = config.get("headline_targets", ("1%", "0.1%"))
     (out / "headline.md").write_text(headline_markdown(records, groups, order, headline), encoding="utf-8")
+    if config.get("ratios"):
+        text = ratio_markdown(records, groups, config["ratios"], headline)
+        (out / "ratios.md").write_text(text, encoding="utf-8")
     labels = config.get("ecdf_targets")
     plot_ecdf(records, out / "ecdf.png", f"{config['name']}: all problems", order, labels)
     for name, members in groups.items():
@@ -833,6 +852,62 @@ def _headline_cell(runs: Sequence[RunRecord], label: str, per_dim: bool) -> str:
         hits = [None if h is None else h * runs[0].dim for h in hits]
         spent = [s * runs[0].dim for s in spent]
     return f"{_fmt(ert(hits, spent))} ({sum(h is not None for h in hits)}/{len(hits)})"
+
+
+def ratio_markdown(
+    records: Sequence[RunRecord],
+    groups: Mapping[str, set[str]],
+    ratios: Sequence[Mapping[str, Any]],
+    labels: Sequence[str],
+) -> str:
+    """ERT ratios of strategies against references measured in the same run, per group and target.
+
+    Each entry of ``ratios`` names ``strategy`` and ``reference`` (a label or a list of labels: the
+    best, i.e. lowest, pooled ERT / D among them is taken, so "REPS' best N" or "pycma's best setting"
+    is one entry) and an optional ``name``. A cell is ``ERT ratio (successes : reference successes)``;
+    a ratio below 1 means the strategy is faster. ∞ when only the reference succeeds, 0 when only the
+    strategy does, – when neither does.
+    """
+    lines = ["# ERT ratios (pooled ERT / D of the group; best of each list)", ""]
+    names = [str(r.get("name", f"{_names(r['strategy'])} / {_names(r['reference'])}")) for r in ratios]
+    group_runs = [(name, [r for r in records if r.problem in members]) for name, members in groups.items()]
+    for label in labels:
+        lines += [f"## target {label}", "", "| group | " + " | ".join(names) + " |"]
+        lines.append("|---" * (1 + len(names)) + "|")
+        for group, runs in group_runs:
+            if not any(label in [t for t, _ in r.targets] for r in runs):
+                continue
+            cells = [_ratio_cell(runs, ratio, label) for ratio in ratios]
+            lines.append(f"| {group} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _names(value: str | Sequence[str]) -> str:
+    return value if isinstance(value, str) else " | ".join(value)
+
+
+def _best_ert(runs: Sequence[RunRecord], strategies: str | Sequence[str], label: str) -> tuple[float, int]:
+    """The lowest pooled ERT / D (and its successes) among ``strategies`` on these runs."""
+    chosen = [strategies] if isinstance(strategies, str) else list(strategies)
+    best = (math.inf, 0)
+    for name in chosen:
+        hits, spent = _pooled([r for r in runs if r.strategy == name], label)
+        if hits:
+            value = (ert(hits, spent), sum(h is not None for h in hits))
+            best = min(best, value, key=lambda v: (v[0], -v[1]))
+    return best
+
+
+def _ratio_cell(runs: Sequence[RunRecord], ratio: Mapping[str, Any], label: str) -> str:
+    value, successes = _best_ert(runs, ratio["strategy"], label)
+    reference, reference_successes = _best_ert(runs, ratio["reference"], label)
+    counts = f"({successes} : {reference_successes})"
+    if math.isinf(value) and math.isinf(reference):
+        return f"– {counts}"
+    if math.isinf(reference):
+        return f"0 {counts}"
+    return f"{'∞' if math.isinf(value) else f'{value / reference:.2f}'} {counts}"
 
 
 def _collapse_table(records: Sequence[RunRecord], order: Sequence[str]) -> list[str]:
