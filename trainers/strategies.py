@@ -17,7 +17,7 @@ import numpy as np
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.adaptation import CENTRES, RATES, FitRule
-from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS
+from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS, split_nu_min
 from dreps_gym.numerics import logsumexp_rows, mean_of
 from dreps_gym.validation import (
     check_count,
@@ -38,6 +38,15 @@ VARIANT_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"centre": "new", "cov_rate": "one"},
     "improved": {"centre": "new", "cov_rate": "ess"},
 }
+#: A restarting run has converged when its largest std is below this fraction of the initial largest
+#: std. The harness ends a run as collapsed at 1e-8 (``trainers.benchmark.COLLAPSE_RATIO``), so a
+#: restart must fire long before; at 1e-3 a run on a quadratic basin is already within ~1e-6 of the
+#: initial reward gap, finer than the 0.1 % target, and the steps below that only polish one optimum.
+RESTART_TOLSTD = 1e-3
+#: ... or when the best batch reward improved by less than this fraction of the run's first batch reward
+#: range over the last ``k = 10 + ⌈30 D / N⌉`` updates (pycma's tolfun/tolflatfitness history length;
+#: the strategy never sees the mean's reward, only the batches').
+RESTART_TOLFUN = 1e-9
 
 
 class REPS(Strategy):
@@ -50,6 +59,16 @@ class REPS(Strategy):
     covariance; "ess": a step toward it at a rate set by the weights' effective sample size); see
     :class:`dreps_gym.adaptation.FitRule`.
     REPS is the baseline, so its default is the paper's update.
+
+    Restarts (IPOP, the shape of :class:`trainers.cmaes.CMAES`): ``restarts`` (how many, default 0: never
+    restart, today's behaviour bit for bit) and ``incpopsize`` (population factor per restart). With
+    restarts, a run has converged when its largest std is below :data:`RESTART_TOLSTD` × the initial one
+    or its best batch reward stagnated (:data:`RESTART_TOLFUN`); it then restarts from the initial
+    distribution with the population ``N₀ · incpopsize^k`` (:attr:`batch_size`; N₀ is the first ask's
+    n) and ``n_reuse`` scaled alike, with an empty reuse buffer. With no restarts left it has
+    :attr:`stopped`: later batches are drawn from the final policy and ``tell`` changes nothing. As for
+    pycma-IPOP, :attr:`mean` is the current run's mean (a restart moves it back to the initial mean); the
+    converged optima are kept in :attr:`optima`.
     """
 
     name = "reps"
@@ -62,6 +81,8 @@ class REPS(Strategy):
         "variant": "paper",
         "centre": None,
         "cov_rate": None,
+        "restarts": 0,
+        "incpopsize": 2.0,
     }
 
     def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None, **params: Any) -> None:
@@ -74,6 +95,17 @@ class REPS(Strategy):
         self._buffer_rewards = np.zeros(0)
         self._buffer_batch = np.zeros(0, dtype=np.int64)
         self._batch_policies: dict[int, Gaussian] = {}
+        # restart state (unused while restarts = 0)
+        self._initial = self.policy
+        self._initial_std = _largest_std(self.policy.cov)
+        self._restart = 0
+        self._stopped = False
+        self._stop = ""
+        self._population0: int | None = None
+        self._n_reuse = self.params["n_reuse"]
+        self._run_best = np.zeros(0)  # best batch reward of each update of the current run
+        self._run_range = 0.0  # the current run's first batch reward range
+        self._optima: list[tuple[Gaussian, float]] = []  # converged (policy, last batch mean reward)
 
     # ------------------------------------------------------------------ configuration
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
@@ -90,6 +122,11 @@ class REPS(Strategy):
             raise ValueError(f"centre must be one of {CENTRES} or None, got {params['centre']!r}")
         if params["cov_rate"] is not None and params["cov_rate"] not in RATES:
             raise ValueError(f"cov_rate must be one of {RATES} or None, got {params['cov_rate']!r}")
+        params["restarts"] = check_count(params["restarts"], "restarts")
+        incpopsize = params["incpopsize"]
+        if isinstance(incpopsize, bool) or not isinstance(incpopsize, (int, float)) or not incpopsize >= 1:
+            raise ValueError(f"incpopsize must be a number >= 1, got {incpopsize!r}")
+        params["incpopsize"] = float(incpopsize)
         return params
 
     def _setting(self, key: str) -> Any:
@@ -102,10 +139,104 @@ class REPS(Strategy):
         """How this strategy's weighted samples become its next policy."""
         return FitRule(self._setting("centre"), self._setting("cov_rate"))
 
+    # ------------------------------------------------------------------ restarts
+    @property
+    def batch_size(self) -> int | None:
+        """The population to ask for next: None (the caller's choice) without restarts or before the
+        first ask, else ``N₀ · incpopsize^k`` after k restarts (N₀: the first ask's n)."""
+        if self.params["restarts"] == 0 or self._population0 is None:
+            return None
+        return max(1, int(self._population0 * self.params["incpopsize"] ** self._restart))
+
+    @property
+    def stopped(self) -> bool:
+        """True once the last run converged with no restarts left: the distribution is final."""
+        return self._stopped
+
+    @property
+    def restarts_done(self) -> int:
+        return self._restart
+
+    @property
+    def optima(self) -> list[tuple[Gaussian, float]]:
+        """Each converged run's final policy and its last batch's mean reward, oldest first."""
+        return list(self._optima)
+
+    def ask(self, n: int) -> np.ndarray:
+        """Draw ``n`` parameter vectors from the current policy (with restarts, the first n is N₀)."""
+        if self.params["restarts"] and self._population0 is None:
+            self._population0 = check_population(n)
+        return super().ask(n)
+
+    def _converged(self, rewards: np.ndarray) -> str:
+        """The stop reason of the current run ("" while it goes on): ``tolstd`` or ``tolfun``.
+
+        ``tolstd``: largest std < :data:`RESTART_TOLSTD` × initial. ``tolfun``: the best batch reward
+        improved by less than :data:`RESTART_TOLFUN` × the run's first batch reward range over the last
+        ``k = 10 + ⌈30 D / N⌉`` updates.
+        """
+        if not self._run_best.size:
+            spread = float(rewards.max() - rewards.min())
+            self._run_range = spread if np.isfinite(spread) and spread > 0.0 else 1.0
+        self._run_best = np.append(self._run_best, float(rewards.max()))
+        if _largest_std(self.policy.cov) < RESTART_TOLSTD * self._initial_std:
+            return "tolstd"
+        k = 10 + int(np.ceil(30.0 * self.dim / rewards.size))
+        if self._run_best.size > k:
+            before, recent = self._run_best[:-k].max(), self._run_best[-k:].max()
+            if recent - before < RESTART_TOLFUN * self._run_range:
+                return "tolfun"
+        return ""
+
+    def _after_tell(self, rewards: np.ndarray) -> str:
+        """With restarts: test convergence; restart (IPOP) while restarts are left, else stop."""
+        reason = self._converged(rewards)
+        if not reason:
+            return ""
+        self._stop = reason
+        self._optima.append((self.policy, mean_of(rewards)))
+        if self._restart >= self.params["restarts"]:
+            self._stopped = True
+            return reason
+        self._restart += 1
+        self._policy = self._initial
+        self._n_reuse = max(0, int(self.params["n_reuse"] * self.params["incpopsize"] ** self._restart))
+        self._buffer_thetas, self._buffer_rewards = np.zeros((0, self.dim)), np.zeros(0)
+        self._buffer_batch = np.zeros(0, dtype=np.int64)
+        self._batch_policies = {}
+        self._run_best, self._run_range = np.zeros(0), 0.0
+        return reason
+
     # ------------------------------------------------------------------ ask / tell
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
         """Update from rollouts drawn from the current policy; returns the update's info dict."""
         thetas, rewards = check_samples(thetas, rewards, self.dim)
+        if self.params["restarts"]:
+            return self._tell_restarting(thetas, rewards)
+        return self._tell(thetas, rewards)
+
+    def _tell_restarting(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
+        """:meth:`_tell`, then the restart test; a stopped strategy only reports the batch."""
+        restart, popsize = self._restart, len(rewards)
+        if self._stopped:
+            info: dict[str, Any] = {
+                "kl": 0.0,
+                "entropy": self.policy.entropy(),
+                "guard": "none",
+                "reward_mean": mean_of(rewards),
+                "reward_max": float(rewards.max()),
+            }
+            reason = ""
+        else:
+            info = self._tell(thetas, rewards)
+            reason = self._after_tell(rewards)
+        info.update(
+            stop=reason, stopped=self._stopped, restart=self._restart, restarted=self._restart > restart,
+            popsize=popsize, n_optima=len(self._optima),
+        )  # fmt: skip
+        return info
+
+    def _tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
         batch_id = self.n_updates
         self._batch_policies[batch_id] = self.policy
         all_thetas = np.concatenate([self._buffer_thetas, thetas])
@@ -145,7 +276,7 @@ class REPS(Strategy):
         return logsumexp_rows(log_terms + np.log(counts / counts.sum()))
 
     def _keep_recent(self, thetas: np.ndarray, rewards: np.ndarray, batches: np.ndarray) -> None:
-        keep = self.params["n_reuse"]
+        keep = self._n_reuse
         start = max(0, len(rewards) - keep)
         self._buffer_thetas, self._buffer_rewards = thetas[start:], rewards[start:]
         self._buffer_batch = batches[start:]
@@ -166,6 +297,23 @@ class REPS(Strategy):
                 len(ids), self.dim, self.dim
             ),
         )
+        if self.params["restarts"]:
+            data["restart"] = {
+                "restart": self._restart,
+                "stopped": self._stopped,
+                "stop": self._stop,
+                "population0": self._population0,
+                "n_reuse": self._n_reuse,
+                "run_range": self._run_range,
+                "optima_rewards": [r for _, r in self._optima],
+            }
+            arrays.update(
+                initial_mean=self._initial.mean,
+                initial_cov=self._initial.cov,
+                run_best=self._run_best,
+                optima_means=np.array([g.mean for g, _ in self._optima]).reshape(-1, self.dim),
+                optima_covs=np.array([g.cov for g, _ in self._optima]).reshape(-1, self.dim, self.dim),
+            )
         return data, arrays
 
     def set_state(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
@@ -179,6 +327,32 @@ class REPS(Strategy):
             int(i): Gaussian(m, c)
             for i, m, c in zip(data["batch_ids"], arrays["batch_means"], arrays["batch_covs"], strict=True)
         }
+        self._n_reuse = self.params["n_reuse"]
+        state = data.get("restart")
+        if not self.params["restarts"] or state is None:
+            return
+        if not isinstance(state, dict):
+            raise ValueError("strategy state: 'restart' must be a mapping")
+        self._initial = Gaussian(arrays["initial_mean"], arrays["initial_cov"])
+        self._initial_std = _largest_std(self._initial.cov)
+        self._restart = check_count(state["restart"], "restart.restart")
+        self._stopped = bool(state["stopped"])
+        self._stop = str(state.get("stop", ""))
+        population0 = state.get("population0")
+        self._population0 = None if population0 is None else check_count(population0, "population0", 1)
+        self._n_reuse = check_count(state["n_reuse"], "restart.n_reuse")
+        self._run_range = float(state["run_range"])
+        self._run_best = np.asarray(arrays["run_best"], dtype=np.float64).reshape(-1)
+        means = np.asarray(arrays["optima_means"], dtype=np.float64).reshape(-1, self.dim)
+        covs = np.asarray(arrays["optima_covs"], dtype=np.float64).reshape(-1, self.dim, self.dim)
+        self._optima = [
+            (Gaussian(m, c), float(r)) for m, c, r in zip(means, covs, state["optima_rewards"], strict=True)
+        ]
+
+
+def _largest_std(cov: np.ndarray) -> float:
+    """The largest standard deviation of a covariance (the harness's collapse measure)."""
+    return float(np.sqrt(max(float(np.linalg.eigvalsh(cov)[-1]), 0.0)))
 
 
 class DREPS(REPS):
@@ -193,6 +367,13 @@ class DREPS(REPS):
     :func:`dreps_gym.cluster_samples`).
     Defaults are the paper's 2-D DREPS (up to 4 repulsive clusters chosen by the 2-means, 1 attractive)
     with issue 12's improved fit (``variant="improved"``); ``variant="paper"`` is the paper's algorithm.
+
+    With ``restarts`` (see :class:`REPS`), ``restart_memory`` (True: all, an int: the most recent that
+    many, False/0: none) keeps each converged optimum as a repulsive Gaussian in every later update, on
+    top of that update's own clusters: the next runs are pushed, within the same KL-bounded dual
+    (KL(π ‖ g) ≥ ξ, ν ≥ ν_min), away from the basins already found. See :meth:`memory_repulsors` for
+    its covariance (``memory_scale``) and its floor (``memory_nu_min``). Off by default: measured, it
+    did not beat restarts without memory (see ``docs/readme_fragments/restarts.md``).
     """
 
     name = "dreps"
@@ -211,6 +392,9 @@ class DREPS(REPS):
         "max_backtracks": MAX_BACKTRACKS,
         "low_shrinkage": 1.0,
         "variant": "improved",
+        "restart_memory": False,
+        "memory_scale": 0.5,
+        "memory_nu_min": None,
     }
 
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
@@ -237,7 +421,36 @@ class DREPS(REPS):
             params["low_shrinkage"] = check_fraction(params["low_shrinkage"], "low_shrinkage")
         if params["nu_split"] not in ("paper", "equal"):
             raise ValueError(f"nu_split must be 'paper' or 'equal', got {params['nu_split']!r}")
+        if not isinstance(params["restart_memory"], bool):
+            params["restart_memory"] = check_count(params["restart_memory"], "restart_memory")
+        params["memory_scale"] = check_positive(params["memory_scale"], "memory_scale")
+        if params["memory_nu_min"] is not None:
+            params["memory_nu_min"] = check_non_negative(params["memory_nu_min"], "memory_nu_min")
         return params
+
+    def memory_repulsors(self) -> list[Gaussian]:
+        """The converged optima kept as repulsors: ``N(μ*, memory_scale² · Σ₀)``, Σ₀ the initial cov.
+
+        Why not the converged policy's own covariance: it is ≤ 1e-3 of the initial std, so KL(π ‖ g)
+        is huge for any π of a new run (the constraint KL ≥ ξ is trivially true) and its whitened
+        precision (~1e6) makes the normalisability margin (:func:`dreps_gym.dreps.curvature_row`) cap ν
+        at ~0: such a repulsor does nothing. A multiple of Σ₀ is what a restarted π = N(μ₀, Σ₀) can
+        feel: at scale 1 its whitened precision is I (ν ≤ η allowed) and KL(π ‖ g) = ½|μ₀ − μ*|²/σ₀²
+        binds near it; at 0.5 the precision is 4I (ν ≤ ~0.03 η at the restart, more as π narrows).
+        Measured (BBOB f15–f24, D = 2 and 5, 15 instances; rastrigin/schwefel 2-D, 40 seeds; see
+        docs/readme_fragments/restarts.md) 0.5 beat 0.25, 1 and 2 at the 0.1 % target, hence the
+        default, but no scale beat restarts *without* memory: ``restart_memory`` is off by default.
+
+        Their floor: the memory repulsors share ``memory_nu_min`` (None: ``nu_min``) equally among
+        themselves, on top of the update's own clusters' ``nu_min`` (they carry no batch mean reward for
+        the paper's 1/sqrt|R̄| split). With ``memory_nu_min=0`` only KL(π ‖ g) ≥ ξ acts.
+        """
+        keep = self.params["restart_memory"]
+        count = len(self._optima) if keep is True else int(keep)
+        if not count:
+            return []
+        cov = self.params["memory_scale"] ** 2 * self._initial.cov
+        return [Gaussian(g.mean, cov) for g, _ in self._optima[-count:]]
 
     def _update(
         self, thetas: np.ndarray, rewards: np.ndarray, log_sampling: np.ndarray
@@ -255,16 +468,22 @@ class DREPS(REPS):
             p["selection"],
             p["low_shrinkage"],
         )
+        memory = self.memory_repulsors() if p["restarts"] else []
+        nu_min: float | np.ndarray = p["nu_min"]
+        if memory:
+            floor = split_nu_min(p["nu_min"], low, p["nu_split"])
+            total = p["nu_min"] if p["memory_nu_min"] is None else p["memory_nu_min"]
+            nu_min = np.concatenate([floor, np.full(len(memory), total / len(memory))])
         new_policy, info = update_policy(
             thetas,
             rewards,
             self.policy,
-            low=low,
+            low=[*low, *memory],
             high=high,
             epsilon=p["epsilon"],
             xi=p["xi"],
             chi=p["chi"],
-            nu_min=p["nu_min"],
+            nu_min=nu_min,
             log_sampling=log_sampling,
             nu_split=p["nu_split"],
             kl_tolerance=p["kl_tolerance"],
@@ -273,6 +492,8 @@ class DREPS(REPS):
         )
         info["clusters_low"] = [(g.mean, g.cov) for g in low]
         info["clusters_high"] = [(g.mean, g.cov) for g in high]
+        if p["restarts"]:
+            info["clusters_memory"] = [(g.mean, g.cov) for g in memory]
         return new_policy, info
 
 
