@@ -58,6 +58,7 @@ def main() -> None:
     dreps_s = _pooled_median([partial(dreps_update, *problem) for problem in problems], 50)
     improved = FitRule(rate="ess")  # the default of the dreps strategy (variant="improved")
     improved_s = _pooled_median([partial(dreps_update, *p, fit_rule=improved) for p in problems], 50)
+    strategy_s = _pooled_median([partial(_strategy_tell, *p) for p in problems], 50)
     cluster_s = _pooled_median(
         [
             partial(cluster_samples, thetas, rewards, policy, n_clusters=6, n_low=4, n_high=1)
@@ -80,7 +81,11 @@ def main() -> None:
     print("| measurement (N=50, D=20) | median | target |")
     print("|---|---|---|")
     print(f"| DREPS update (clustering + dual + WMLE + guard) | {dreps_s * 1e3:.3f} ms | ≤ 2 ms |")
-    print(f"| DREPS update, improved fit (the default) | {improved_s * 1e3:.3f} ms | ≤ 2 ms |")
+    print(f"| DREPS update, improved fit (core only) | {improved_s * 1e3:.3f} ms | ≤ 2 ms |")
+    print(
+        f"| DREPS strategy `tell`, the default (+ reuse weights, step-size path) | {strategy_s * 1e3:.3f} ms "
+        "| ≤ 2 ms |"
+    )
     print(
         f"| clustering alone (both passes) | {cluster_s * 1e3:.3f} ms "
         f"| paper 520 ms in MATLAB: {PAPER_CLUSTERING_SECONDS / cluster_s:,.0f}× faster |"
@@ -88,6 +93,14 @@ def main() -> None:
     print(f"| REPS update (dual + WMLE + guard) | {reps_s * 1e3:.3f} ms | ≤ 0.5 ms |")
     print(f"| DREPS / REPS update time | {dreps_s / reps_s:.1f}× | |")
     print(f"| Multimodal2D batched evaluation | {1e6 / eval_s / 1e6:.2f} M θ/s | ≥ 1 M θ/s |")
+
+
+def _strategy_tell(policy: Gaussian, thetas: np.ndarray, rewards: np.ndarray) -> dict:
+    """One ``tell`` of the default ``dreps`` strategy (improved: rate + step-size path), no reuse."""
+    from trainers.strategies import make_strategy
+
+    strategy = make_strategy("dreps", policy.mean, policy.cov, seed=0, n_reuse=0)
+    return strategy.tell(thetas, rewards)
 
 
 if __name__ == "__main__":

@@ -15,14 +15,24 @@ every update, and DREPS without clusters is still REPS with the same rule):
 
 - ``rate="ess"`` (the improved default): the covariance moves only part of the way to the fit,
   ``Σ' = c Σ_fit + (1 − c) Σ``, at the learning rate of CMA-ES's rank-μ update,
-  ``c = min(1, 2(n_eff − 2 + 1/n_eff)/((D + 2)² + n_eff))`` with n_eff = 1/Σd_k² the weights'
+  ``c_μ = min(1, 2(n_eff − 2 + 1/n_eff)/((D + 2)² + n_eff))`` with n_eff = 1/Σd_k² the weights'
   effective sample size: the covariance changes by as much as the samples can support, the old one is
-  the prior for the rest. In 2-D with n_eff ≳ 15 the rate is ≈ 1 and the update is the paper's; in 10-D
-  it is ≈ 0.2, the guard passes on its first rung again and no run collapses.
+  the prior for the rest. In 2-D with n_eff ≳ 15 the rate is ≈ 1 and the update is the paper's; in
+  10-D it is ≈ 0.1–0.2, the guard passes on its first rung again and no run collapses. Its cost: at
+  D = 84 (the circle task) it is ≈ 0.003, too slow to adapt within a budget of tens of updates; a floor
+  of 0.1 fixed that task but lost half the multimodal successes of BBOB at D = 20 (docs/algorithm.md).
 - ``centre="old"`` (measured, not a default): the covariance is the weighted second moment about the
   **old** mean, ``Σ_WMLE + (μ' − μ)(μ' − μ)ᵀ``, which keeps the spread along the step the mean took (as
   CMA-ES's rank-μ estimate does). Alone it prevents the collapse too but leaves the guard interpolating
   in D ≥ 10; on top of the rate it speeds eq. 12 in 2-D to 1 % but loses Rastrigin basins (12 → 8 of 20).
+
+The improved variant also adapts the covariance's **scale** after the fit (:func:`advance_path`,
+:func:`scale_within_bound`; the strategy keeps the path): CMA-ES's cumulative step-size adaptation on
+the moves of plain REPS' weighted mean (DREPS' own weights include the clusters' steering, which is no
+evidence of a slope), limited so that the scaled policy still satisfies the KL bound. A REPS fit
+can only keep or shrink the spread it sampled with, so on a slope it crawls at a step of about one
+standard deviation per update and near an optimum it narrows whether or not the mean has arrived; the
+path widens the distribution while consecutive moves agree and narrows it when they cancel.
 """
 
 from __future__ import annotations
@@ -33,6 +43,7 @@ from typing import Literal
 import numpy as np
 
 from dreps_gym.gaussian import Gaussian
+from dreps_gym.numerics import solve_lower
 
 Centre = Literal["new", "old"]
 CENTRES: tuple[Centre, ...] = ("new", "old")
@@ -79,3 +90,62 @@ class FitRule:
 
 #: The paper's projection: WMLE about the new mean.
 PAPER_FIT = FitRule()
+
+
+# ---------------------------------------------------------------------------------------------- step size
+def step_size_constants(n_eff: float, dim: int) -> tuple[float, float]:
+    """CMA-ES's cumulation rate and damping of the step-size path for an effective sample size n_eff:
+    ``c_σ = (n_eff + 2)/(D + n_eff + 5)``, ``d_σ = 1 + c_σ + 2 max(0, √((n_eff − 1)/(D + 1)) − 1)``."""
+    rate = (n_eff + 2.0) / (dim + n_eff + 5.0)
+    damping = 1.0 + rate + 2.0 * max(0.0, float(np.sqrt(max(n_eff - 1.0, 0.0) / (dim + 1.0))) - 1.0)
+    return rate, damping
+
+
+def expected_norm(dim: int) -> float:
+    """E‖N(0, I_D)‖, by the usual series ``√D (1 − 1/(4D) + 1/(21D²))``."""
+    return float(np.sqrt(dim) * (1.0 - 1.0 / (4.0 * dim) + 1.0 / (21.0 * dim * dim)))
+
+
+def advance_path(
+    path: np.ndarray, mean_step: np.ndarray, policy: Gaussian, n_eff: float
+) -> tuple[np.ndarray, float]:
+    """One step of cumulative step-size adaptation (CSA); returns ``(new path, log variance factor)``.
+
+    ``mean_step`` is the move of the weighted mean, μ_fit − μ. Whitened by the old policy and scaled by
+    √n_eff it is N(0, I) when the weights carry no information (random selection), so the path
+    ``p ← (1 − c_σ) p + √(c_σ(2 − c_σ)) · √n_eff L⁻¹ Δμ`` has length ≈ E‖N(0, I)‖ then. Longer means
+    consecutive steps agree (the distribution is too narrow for the slope it is on: widen it), shorter
+    that they cancel (it straddles an optimum: narrow it). The covariance's log factor is
+    ``2 (c_σ/d_σ)(‖p‖/E‖N(0, I)‖ − 1)`` (twice the log step size: it scales a variance).
+    """
+    rate, damping = step_size_constants(n_eff, policy.dim)
+    white = solve_lower(policy.chol, mean_step) * np.sqrt(n_eff)
+    path = (1.0 - rate) * path + np.sqrt(rate * (2.0 - rate)) * white
+    return path, 2.0 * (rate / damping) * (float(np.linalg.norm(path)) / expected_norm(policy.dim) - 1.0)
+
+
+def scale_within_bound(
+    old: Gaussian, new: Gaussian, log_factor: float, bound: float
+) -> tuple[Gaussian, float, float]:
+    """``N(μ', f Σ')`` with ``ln f`` taken toward 0 until KL(· ‖ old) ≤ bound; returns ``(policy, f, KL)``.
+
+    ``new`` already satisfies the bound (the KL guard made sure), and the KL of the scaled policy,
+    ``KL(1) + ½((f − 1) tr(Σ⁻¹Σ') − D ln f)``, is convex in ln f, so the allowed factors form an interval
+    around 1 and halving ln f reaches it. The closed form picks the factor; :meth:`Gaussian.kl` checks it,
+    and if rounding still breaks the bound the unscaled ``new`` is returned.
+    """
+    base = new.kl(old)
+    white = solve_lower(old.chol, new.chol)
+    trace = float(np.sum(white * white))
+    for _ in range(60):
+        factor = float(np.exp(log_factor))
+        if base + 0.5 * ((factor - 1.0) * trace - old.dim * log_factor) <= bound:
+            break
+        log_factor *= 0.5
+    else:
+        return new, 1.0, base
+    if log_factor == 0.0:
+        return new, 1.0, base
+    candidate = Gaussian._from_moments(new.mean, factor * new.cov, 0.0, name="the scaled covariance")
+    kl = candidate.kl(old)
+    return (candidate, factor, kl) if kl <= bound else (new, 1.0, base)

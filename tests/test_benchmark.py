@@ -99,6 +99,15 @@ def test_ratios_by_hand() -> None:
     assert "| g | 0 (1 : 0) |" in only_strategy
 
 
+def test_merged_groups_pool_their_parts() -> None:
+    from trainers.benchmark import _groups
+
+    records = [_record("a", "s", 0, 2, [10], 100), _record("b", "s", 0, 5, [50], 200)]
+    records[1].group = "h"
+    groups = _groups(records, {"merged_groups": {"both": ["g", "h"], "none": ["missing"]}})
+    assert groups == {"g": {"a"}, "h": {"b"}, "both": {"a", "b"}, "none": set()}
+
+
 def test_ratio_config_is_checked() -> None:
     from trainers.benchmark import normalise_config
 

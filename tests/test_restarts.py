@@ -92,7 +92,9 @@ def test_dreps_memory_repulsors_are_in_every_later_update() -> None:
     infos = run(strategy, 150)
     restarts = [i for i, info in enumerate(infos) if info["restarted"]]
     assert len(restarts) >= 2
-    for i, info in enumerate(infos):
+    updating = [info for info in infos if "clusters_memory" in info]  # a stopped strategy only reports
+    assert len(updating) == len(infos) or all(info["stopped"] for info in infos[len(updating) :])
+    for i, info in enumerate(updating):
         kept = sum(r < i for r in restarts)
         assert len(info["clusters_memory"]) == kept
         assert info["n_low"] == len(info["clusters_low"]) + kept or info["guard"] in (
@@ -107,10 +109,10 @@ def test_dreps_memory_repulsors_are_in_every_later_update() -> None:
         np.testing.assert_array_equal(repulsor.cov, 0.25 * np.eye(2))
     # a count keeps the most recent ones only; False (the default) none
     last = make("dreps", restarts=3, restart_memory=1, memory_scale=1.0)
-    assert max(len(info["clusters_memory"]) for info in run(last, 150)) == 1
+    assert max(len(info.get("clusters_memory", ())) for info in run(last, 150)) == 1
     assert all(np.array_equal(g.cov, np.eye(2)) for g in last.memory_repulsors())  # type: ignore[attr-defined]
     none = make("dreps", restarts=3)
-    assert all(not info["clusters_memory"] for info in run(none, 150))
+    assert all(not info.get("clusters_memory") for info in run(none, 150))
 
 
 def test_memory_repulsors_get_their_own_share_of_nu_min() -> None:

@@ -30,11 +30,21 @@ def check_population(n: object) -> int:
     return int(n)
 
 
+def largest_std(cov: np.ndarray) -> float:
+    """Square root of the largest eigenvalue; NaN if the matrix holds inf/NaN (never given to LAPACK)."""
+    if not np.all(np.isfinite(cov)):
+        return float("nan")
+    return float(np.sqrt(max(float(np.linalg.eigvalsh(cov)[-1]), 0.0)))
+
+
 class Strategy(abc.ABC):
     """Base class of every strategy: a search distribution plus an ask/tell loop. Rewards are maximised."""
 
     #: Registry name (``make_strategy(name, ...)``), also stored in save files.
     name: str = "strategy"
+    #: IPOP bookkeeping read by the trainer and the harness; strategies that restart update them.
+    _stopped: bool = False
+    _restart: int = 0
 
     def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None) -> None:
         self._policy = Gaussian(mean, cov)
@@ -58,6 +68,15 @@ class Strategy(abc.ABC):
     @property
     def dim(self) -> int:
         return self.policy.dim
+
+    @property
+    def stopped(self) -> bool:
+        """True once the strategy's own stop test fired with no restarts left: the distribution is final."""
+        return self._stopped
+
+    @property
+    def restarts_done(self) -> int:
+        return self._restart
 
     # ------------------------------------------------------------------ ask / tell
     def ask(self, n: int) -> np.ndarray:

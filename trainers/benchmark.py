@@ -26,7 +26,8 @@ within x rollouts per dimension.
 
 **Premature collapse**: the distribution's largest standard deviation fell below
 ``COLLAPSE_RATIO`` × its initial one before the mean reached the finest target. Such a run can no
-longer move; it is stopped there. The share of updates per KL-guard rung (``info["guard"]``) is counted.
+longer move; it is stopped there (unless it is an IPOP strategy with restarts left: its own stop test
+restarts it). The share of updates per KL-guard rung (``info["guard"]``) is counted.
 
 Outputs of :func:`run_benchmark` in ``out``: ``runs.jsonl`` (one line per finished run, appended as runs
 finish; ``resume=True`` skips the runs already there), ``results.csv`` (one row per run and target),
@@ -38,6 +39,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -46,6 +48,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from trainers.base_strategy import largest_std
 
 #: Default precision targets: fractions of the range between the initial mean's reward and the optimum.
 PRECISIONS = (0.05, 0.01, 0.001, 0.0001)
@@ -320,13 +324,6 @@ class _Curve:
         self.rows.append((update, spent, mean, best, std))
 
 
-def largest_std(cov: np.ndarray) -> float:
-    """Square root of the largest eigenvalue; NaN if the matrix holds inf/NaN (never given to LAPACK)."""
-    if not np.all(np.isfinite(cov)):
-        return math.nan
-    return float(np.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0)))
-
-
 def run_one(
     problem: Problem, spec: Mapping[str, Any], label: str, seed: int, budget: int
 ) -> tuple[RunRecord, _Curve]:
@@ -377,7 +374,7 @@ def run_one(
         if all(h is not None for h in record.hits_mean + record.hits_best):
             record.stop = "solved"
             break
-        if std < COLLAPSE_RATIO * initial_std:
+        if std < COLLAPSE_RATIO * initial_std and not _can_restart(strategy):
             record.stop = "collapsed"
             record.collapsed = record.hits_mean[-1] is None
             break
@@ -391,6 +388,14 @@ def _mark_hits(hits: list[int | None], levels: np.ndarray, reward: float, spent:
     for i, level in enumerate(levels):
         if hits[i] is None and reward >= level:
             hits[i] = spent
+
+
+def _can_restart(strategy: Any) -> bool:
+    """True while an IPOP strategy has restarts left: its own stop test, not the collapse rule, ends
+    its runs (pycma's ``tolx`` fires far below ``COLLAPSE_RATIO``; ending the run there would deny
+    pycma-IPOP the restarts it is configured with)."""
+    restarts = int(getattr(strategy, "params", {}).get("restarts") or 0)
+    return getattr(strategy, "restarts_done", restarts) < restarts
 
 
 def _pool_job(
@@ -498,9 +503,11 @@ def run_benchmark(
 
     ``config``: ``problems`` (list of specs), ``strategies`` (label → ``{strategy, n, params}``, or
     ``"standard"``), ``seeds`` (an int: 0..k−1, or a list), ``budget_per_dim`` (rollouts per dimension),
-    optional ``groups`` (name → problem names), ``ratios`` (ERT ratios written to ``ratios.md``, see
-    :func:`ratio_markdown`), ``table_targets``/``ecdf_targets`` (target labels shown
-    in ert.md / counted in the ECDFs; default all), ``bbob`` (``functions``, ``dimensions``,
+    optional ``groups`` (name → problem names), ``merged_groups`` (name → group names, their union),
+    ``ratios`` (ERT ratios written to ``ratios.md``, see :func:`ratio_markdown`),
+    ``headline_targets``/``headline_groups`` (the targets and the group columns of ``headline.md``;
+    default 1 % and 0.1 %, every group and problem), ``table_targets``/``ecdf_targets`` (target labels
+    shown in ert.md / counted in the ECDFs; default all), ``bbob`` (``functions``, ``dimensions``,
     ``instances``: COCO problems added to ``problems``) and ``name``. A problem spec may override
     ``seeds``, ``strategies`` (labels), ``budget_per_dim`` or give an absolute ``budget``.
     """
@@ -653,7 +660,10 @@ def write_outputs(
     groups = _groups(records, config)
     (out / "ert.md").write_text(ert_markdown(records, config, groups, order, elapsed, jobs), encoding="utf-8")
     headline = config.get("headline_targets", ("1%", "0.1%"))
-    (out / "headline.md").write_text(headline_markdown(records, groups, order, headline), encoding="utf-8")
+    chosen = config.get("headline_groups")  # the README's columns; default every group and problem
+    shown = {name: groups[name] for name in chosen if name in groups} if chosen else groups
+    text = headline_markdown(records, shown, order, headline, problems=not chosen)
+    (out / "headline.md").write_text(text, encoding="utf-8")
     if config.get("ratios"):
         text = ratio_markdown(records, groups, config["ratios"], headline)
         (out / "ratios.md").write_text(text, encoding="utf-8")
@@ -669,13 +679,17 @@ def _slug(text: str) -> str:
 
 
 def _groups(records: Sequence[RunRecord], config: Mapping[str, Any]) -> dict[str, set[str]]:
-    """Configured groups, else the problems' own group labels (BBOB: function group and D)."""
-    if config.get("groups"):
-        return {name: set(members) for name, members in config["groups"].items()}
+    """Configured groups, else the problems' own group labels (BBOB: function group and D), plus the
+    ``merged_groups`` (name → list of those groups) of the config."""
     groups: dict[str, set[str]] = {}
-    for record in records:
-        if record.group:
-            groups.setdefault(record.group, set()).add(record.problem)
+    if config.get("groups"):
+        groups = {name: set(members) for name, members in config["groups"].items()}
+    else:
+        for record in records:
+            if record.group:
+                groups.setdefault(record.group, set()).add(record.problem)
+    for name, parts in config.get("merged_groups", {}).items():  # unions, e.g. one BBOB group over D
+        groups[name] = set().union(*(groups.get(part, set()) for part in parts))
     return groups
 
 
@@ -822,16 +836,22 @@ def _pooled(runs: Sequence[RunRecord], label: str) -> tuple[list[float | None], 
 
 
 def headline_markdown(
-    records: Sequence[RunRecord], groups: Mapping[str, set[str]], order: Sequence[str], labels: Sequence[str]
+    records: Sequence[RunRecord],
+    groups: Mapping[str, set[str]],
+    order: Sequence[str],
+    labels: Sequence[str],
+    problems: bool = True,
 ) -> str:
-    """The README's view: per target, one row per strategy and a column per group (pooled ERT / D) and
-    per problem (ERT in rollouts); cells ERT (successes/runs)."""
+    """The README's view: per target, one row per strategy and a column per group (pooled ERT / D) and,
+    with ``problems``, per problem (ERT in rollouts); cells ERT (successes/runs), – where a column has
+    no such target."""
     columns: list[tuple[str, list[RunRecord], bool]] = []
     for name, members in groups.items():
         chosen = [r for r in records if r.problem in members]
         if chosen:
             columns.append((f"{name} (ERT/D)", chosen, True))
-    columns += [(problem, runs, False) for (problem,), runs in _by(records, "problem").items()]
+    if problems:
+        columns += [(problem, runs, False) for (problem,), runs in _by(records, "problem").items()]
     lines: list[str] = []
     for label in labels:
         lines += [f"### target {label}", "", "| strategy | " + " | ".join(c[0] for c in columns) + " |"]
@@ -939,13 +959,23 @@ def _collapse_table(records: Sequence[RunRecord], order: Sequence[str]) -> list[
 FAMILY_COLOURS = {"reps": "Blues", "ndreps": "Greens", "dreps": "Reds", "cmaes": "Purples", "random": "Greys"}
 
 
+def _family(name: str) -> str:
+    """A label's family: its prefix before the first "-" or "+" (``dreps-N20``, ``dreps+rate`` → dreps)."""
+    return re.split(r"[-+]", name, maxsplit=1)[0]
+
+
 def _line_style(name: str, names: Sequence[str], plt: Any) -> tuple[Any, str]:
-    """Colour by family (the label's prefix before "-"), shade by position in the family; pycma dashed."""
-    family = name.split("-")[0]
-    members = [n for n in names if n.split("-")[0] == family]
-    shade = 0.45 + 0.5 * members.index(name) / max(len(members) - 1, 1)
-    cmap = plt.get_cmap(FAMILY_COLOURS.get(family, "Oranges"))
-    return cmap(shade if family != "random" else 0.6), "--" if family == "cmaes" else "-"
+    """Colour by family, shade and line style by position in the family; pycma dashed. Families without
+    a colour of their own (a config's custom labels) take distinct colours of ``tab10``."""
+    family = _family(name)
+    members = [n for n in names if _family(n) == family]
+    index = members.index(name)
+    if family not in FAMILY_COLOURS:
+        others = list(dict.fromkeys(_family(n) for n in names if _family(n) not in FAMILY_COLOURS))
+        return plt.get_cmap("tab10")(others.index(family) % 10), ("-", "--", "-.", ":")[index % 4]
+    shade = 0.45 + 0.5 * index / max(len(members) - 1, 1)
+    style = "--" if family == "cmaes" else ("-", "-.", ":")[index % 3] if len(members) > 4 else "-"
+    return plt.get_cmap(FAMILY_COLOURS[family])(shade if family != "random" else 0.6), style
 
 
 def plot_ecdf(

@@ -164,15 +164,6 @@ class CMAES(Strategy):
         """The population to ask for next (pycma's ``popsize``; it grows after an IPOP restart)."""
         return int(self._es.popsize)
 
-    @property
-    def stopped(self) -> bool:
-        """True once pycma's stop criteria fired with no restarts left: the distribution is final."""
-        return self._stopped
-
-    @property
-    def restarts_done(self) -> int:
-        return self._restart
-
     # ------------------------------------------------------------------ ask / tell
     def ask(self, n: int | None = None) -> np.ndarray:
         """``batch_size`` samples; ``n`` may be given but must equal it (pycma's population is fixed)."""

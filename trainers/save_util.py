@@ -213,13 +213,19 @@ def check_finite(name: str, field: str, array: np.ndarray) -> None:
         raise ValueError(f"{name}: {field} holds NaN or inf")
 
 
+#: Strategy arrays added after the format's first version: a file saved before them has none, and the
+#: strategy's ``set_state`` fills the value it was trained with.
+OPTIONAL_ARRAYS = frozenset({"step_size_path"})
+
+
 def check_strategy_arrays(
     name: str, arrays: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray], dim: int
 ) -> None:
     """Compare a file's strategy arrays with those of a freshly built strategy of the same kind.
 
     Every array the fresh strategy has must be present (dotted names such as ``cma.sm.C`` excepted: they
-    mirror a library object whose attributes come and go, and the strategy checks them itself) with the
+    mirror a library object whose attributes come and go, and the strategy checks them itself; and
+    :data:`OPTIONAL_ARRAYS`, which older files lack) with the
     same kind of dtype, the same number of axes and the same sizes after the first axis (the first is a
     buffer length that grows); the policy's ``mean``/``cov`` must have shape ``(D,)``/``(D, D)``; every
     float must be finite and every covariance symmetric PD.
@@ -229,7 +235,7 @@ def check_strategy_arrays(
     for key, ref in reference.items():
         field = f"strategy.{key}"
         if key not in arrays:
-            if "." in key:
+            if "." in key or key in OPTIONAL_ARRAYS:
                 continue
             raise ValueError(f"{name}: arrays.npz lacks {field!r}")
         value = arrays[key]

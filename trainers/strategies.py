@@ -15,8 +15,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from dreps_gym import Gaussian, cluster_samples, update_policy
-from dreps_gym.adaptation import CENTRES, RATES, FitRule
+from dreps_gym import Gaussian, cluster_samples, reps_weights, update_policy
+from dreps_gym.adaptation import CENTRES, RATES, FitRule, advance_path, scale_within_bound
 from dreps_gym.dreps import KL_TOLERANCE, MAX_BACKTRACKS, split_nu_min
 from dreps_gym.numerics import logsumexp_rows, mean_of
 from dreps_gym.validation import (
@@ -26,18 +26,21 @@ from dreps_gym.validation import (
     check_positive,
     check_samples,
 )
-from trainers.base_strategy import Strategy, StrategyState, check_population
+from trainers.base_strategy import Strategy, StrategyState, check_population, largest_std
 from trainers.cmaes import CMAES
 
 REUSE_WEIGHTINGS = ("mixture", "none")
 #: ``variant="paper"`` reproduces the paper's algorithm exactly; ``"improved"`` is issue 12's default
-#: (see :mod:`dreps_gym.adaptation` and ``docs/readme_fragments/algo.md`` for the ablation behind it).
+#: (see :mod:`dreps_gym.adaptation` and ``docs/algorithm.md`` for the ablation behind it).
 VARIANTS = ("paper", "improved")
 #: What each variant sets for the parameters left at None (an explicit value always wins).
 VARIANT_PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {"centre": "new", "cov_rate": "one"},
-    "improved": {"centre": "new", "cov_rate": "ess"},
+    "paper": {"centre": "new", "cov_rate": "one", "step_size": "none"},
+    "improved": {"centre": "new", "cov_rate": "ess", "step_size": "csa"},
 }
+#: ``step_size``: "none" (the covariance is what the KL-guarded fit gives) or "csa" (its scale is then
+#: adapted by CMA-ES's cumulative step-size rule, inside the same KL bound: REPS._adapt_step_size).
+STEP_SIZES = ("none", "csa")
 #: A restarting run has converged when its largest std is below this fraction of the initial largest
 #: std. The harness ends a run as collapsed at 1e-8 (``trainers.benchmark.COLLAPSE_RATIO``), so a
 #: restart must fire long before; at 1e-3 a run on a quadratic basin is already within ~1e-6 of the
@@ -81,6 +84,7 @@ class REPS(Strategy):
         "variant": "paper",
         "centre": None,
         "cov_rate": None,
+        "step_size": None,
         "restarts": 0,
         "incpopsize": 2.0,
     }
@@ -95,9 +99,10 @@ class REPS(Strategy):
         self._buffer_rewards = np.zeros(0)
         self._buffer_batch = np.zeros(0, dtype=np.int64)
         self._batch_policies: dict[int, Gaussian] = {}
+        self._path = np.zeros(self.dim)  # the step-size path (step_size="csa")
         # restart state (unused while restarts = 0)
         self._initial = self.policy
-        self._initial_std = _largest_std(self.policy.cov)
+        self._initial_std = largest_std(self.policy.cov)
         self._restart = 0
         self._stopped = False
         self._stop = ""
@@ -120,6 +125,8 @@ class REPS(Strategy):
             raise ValueError(f"variant must be one of {VARIANTS}, got {params['variant']!r}")
         if params["centre"] is not None and params["centre"] not in CENTRES:
             raise ValueError(f"centre must be one of {CENTRES} or None, got {params['centre']!r}")
+        if params["step_size"] is not None and params["step_size"] not in STEP_SIZES:
+            raise ValueError(f"step_size must be one of {STEP_SIZES} or None, got {params['step_size']!r}")
         if params["cov_rate"] is not None and params["cov_rate"] not in RATES:
             raise ValueError(f"cov_rate must be one of {RATES} or None, got {params['cov_rate']!r}")
         params["restarts"] = check_count(params["restarts"], "restarts")
@@ -149,15 +156,6 @@ class REPS(Strategy):
         return max(1, int(self._population0 * self.params["incpopsize"] ** self._restart))
 
     @property
-    def stopped(self) -> bool:
-        """True once the last run converged with no restarts left: the distribution is final."""
-        return self._stopped
-
-    @property
-    def restarts_done(self) -> int:
-        return self._restart
-
-    @property
     def optima(self) -> list[tuple[Gaussian, float]]:
         """Each converged run's final policy and its last batch's mean reward, oldest first."""
         return list(self._optima)
@@ -179,7 +177,7 @@ class REPS(Strategy):
             spread = float(rewards.max() - rewards.min())
             self._run_range = spread if np.isfinite(spread) and spread > 0.0 else 1.0
         self._run_best = np.append(self._run_best, float(rewards.max()))
-        if _largest_std(self.policy.cov) < RESTART_TOLSTD * self._initial_std:
+        if largest_std(self.policy.cov) < RESTART_TOLSTD * self._initial_std:
             return "tolstd"
         k = 10 + int(np.ceil(30.0 * self.dim / rewards.size))
         if self._run_best.size > k:
@@ -204,6 +202,7 @@ class REPS(Strategy):
         self._buffer_thetas, self._buffer_rewards = np.zeros((0, self.dim)), np.zeros(0)
         self._buffer_batch = np.zeros(0, dtype=np.int64)
         self._batch_policies = {}
+        self._path = np.zeros(self.dim)
         self._run_best, self._run_range = np.zeros(0), 0.0
         return reason
 
@@ -244,6 +243,9 @@ class REPS(Strategy):
         all_batches = np.concatenate([self._buffer_batch, np.full(len(rewards), batch_id)])
         log_sampling = self._log_sampling(all_thetas, all_batches)
         new_policy, info = self._update(all_thetas, all_rewards, log_sampling)
+        if self._setting("step_size") == "csa":
+            weights = self._path_weights(all_rewards, log_sampling, all_thetas, info)
+            new_policy = self._adapt_step_size(all_thetas, weights, info, new_policy)
         self._policy = new_policy
         self.n_updates += 1
         self._keep_recent(all_thetas, all_rewards, all_batches)
@@ -267,6 +269,35 @@ class REPS(Strategy):
             fit_rule=self.fit_rule,
         )
 
+    def _path_weights(
+        self, rewards: np.ndarray, log_sampling: np.ndarray, thetas: np.ndarray, info: dict[str, Any]
+    ) -> np.ndarray:
+        """The weights whose mean move the step-size path follows: REPS' own (DREPS overrides this)."""
+        return np.asarray(info["weights"], dtype=np.float64)
+
+    def _adapt_step_size(
+        self, thetas: np.ndarray, weights: np.ndarray, info: dict[str, Any], new_policy: Gaussian
+    ) -> Gaussian:
+        """Scale the updated covariance by CMA-ES's cumulative step-size rule, inside the KL bound.
+
+        Why: REPS' covariance only ever follows the weighted samples, which on a slope keep the spread
+        they were drawn with and near an optimum shrink it, so the distribution cannot widen to take
+        longer steps and, narrowed too early, crawls or freezes (the N-D eq. 12 and BBOB runs of issue 12).
+        The path of the weighted mean's moves (:func:`dreps_gym.adaptation.advance_path`) says which:
+        consecutive moves that agree widen the distribution, moves that cancel narrow it. The step is
+        the mean move of ``weights`` (:meth:`_path_weights`) before the guard shortens it. The
+        scaled policy is kept only as far as KL(new ‖ old) ≤ ε(1 + tol) still holds
+        (:func:`dreps_gym.adaptation.scale_within_bound`), so the guarantee is the KL guard's.
+        Reported as ``info["step_size_factor"]`` (the variance factor applied).
+        """
+        old = self.policy
+        n_eff = 1.0 / float(weights @ weights)
+        self._path, log_factor = advance_path(self._path, weights @ thetas - old.mean, old, n_eff)
+        bound = self.params["epsilon"] * (1.0 + self.params["kl_tolerance"])
+        scaled, factor, kl = scale_within_bound(old, new_policy, log_factor, bound)
+        info.update(step_size_factor=factor, kl=kl, entropy=scaled.entropy())
+        return scaled
+
     def _log_sampling(self, thetas: np.ndarray, batches: np.ndarray) -> np.ndarray:
         """log p(θ_k): the balance-heuristic mixture of the policies that drew the kept samples."""
         if self.params["reuse_weighting"] == "none":
@@ -288,6 +319,7 @@ class REPS(Strategy):
         data, arrays = super().get_state()
         ids = sorted(self._batch_policies)
         data.update(params=self.params, batch_ids=ids)
+        arrays["step_size_path"] = self._path
         arrays.update(
             buffer_thetas=self._buffer_thetas,
             buffer_rewards=self._buffer_rewards,
@@ -318,8 +350,14 @@ class REPS(Strategy):
 
     def set_state(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
         super().set_state(data, arrays)
-        # A state saved before ``variant`` existed was trained with the paper's algorithm: resume it so.
-        self.params = self._validate({**self.defaults, "variant": "paper", **data["params"]})
+        # A state saved before ``variant`` existed was trained with the paper's algorithm, one saved
+        # before ``step_size`` existed without step-size adaptation: resume each as it was trained.
+        older = {"variant": "paper", "step_size": "none"}
+        self.params = self._validate({**self.defaults, **older, **data["params"]})
+        path = np.asarray(arrays.get("step_size_path", np.zeros(self.dim)), dtype=np.float64)
+        if path.shape != (self.dim,) or not np.all(np.isfinite(path)):
+            raise ValueError(f"strategy state: step_size_path must be {self.dim} finite numbers")
+        self._path = path
         self._buffer_thetas = np.asarray(arrays["buffer_thetas"], dtype=np.float64).reshape(-1, self.dim)
         self._buffer_rewards = np.asarray(arrays["buffer_rewards"], dtype=np.float64)
         self._buffer_batch = np.asarray(arrays["buffer_batch"], dtype=np.int64)
@@ -334,7 +372,7 @@ class REPS(Strategy):
         if not isinstance(state, dict):
             raise ValueError("strategy state: 'restart' must be a mapping")
         self._initial = Gaussian(arrays["initial_mean"], arrays["initial_cov"])
-        self._initial_std = _largest_std(self._initial.cov)
+        self._initial_std = largest_std(self._initial.cov)
         self._restart = check_count(state["restart"], "restart.restart")
         self._stopped = bool(state["stopped"])
         self._stop = str(state.get("stop", ""))
@@ -348,11 +386,6 @@ class REPS(Strategy):
         self._optima = [
             (Gaussian(m, c), float(r)) for m, c, r in zip(means, covs, state["optima_rewards"], strict=True)
         ]
-
-
-def _largest_std(cov: np.ndarray) -> float:
-    """The largest standard deviation of a covariance (the harness's collapse measure)."""
-    return float(np.sqrt(max(float(np.linalg.eigvalsh(cov)[-1]), 0.0)))
 
 
 class DREPS(REPS):
@@ -373,7 +406,7 @@ class DREPS(REPS):
     top of that update's own clusters: the next runs are pushed, within the same KL-bounded dual
     (KL(π ‖ g) ≥ ξ, ν ≥ ν_min), away from the basins already found. See :meth:`memory_repulsors` for
     its covariance (``memory_scale``) and its floor (``memory_nu_min``). Off by default: measured, it
-    did not beat restarts without memory (see ``docs/readme_fragments/restarts.md``).
+    did not beat restarts without memory (see ``docs/algorithm.md``).
     """
 
     name = "dreps"
@@ -428,6 +461,20 @@ class DREPS(REPS):
             params["memory_nu_min"] = check_non_negative(params["memory_nu_min"], "memory_nu_min")
         return params
 
+    def _path_weights(
+        self, rewards: np.ndarray, log_sampling: np.ndarray, thetas: np.ndarray, info: dict[str, Any]
+    ) -> np.ndarray:
+        """Plain REPS' weights on the same samples, not the update's own.
+
+        The update's weights carry the clusters' push and pull, a deliberate steering that repeats from
+        update to update and so reads as a slope to the path: with them, DREPS kept widening after it
+        had passed the bottles (50-seed compare at the paper's settings: 30/50 solved, against 50/50
+        with REPS' weights) and nDREPS did not settle on the 2-D task. The path is to measure the reward
+        landscape, and REPS' weights are the rewards' own verdict under the same KL bound.
+        """
+        log_ratio = self.policy.logpdf(thetas) - log_sampling
+        return reps_weights(rewards, self.params["epsilon"], log_ratio)[0]
+
     def memory_repulsors(self) -> list[Gaussian]:
         """The converged optima kept as repulsors: ``N(μ*, memory_scale² · Σ₀)``, Σ₀ the initial cov.
 
@@ -438,7 +485,7 @@ class DREPS(REPS):
         feel: at scale 1 its whitened precision is I (ν ≤ η allowed) and KL(π ‖ g) = ½|μ₀ − μ*|²/σ₀²
         binds near it; at 0.5 the precision is 4I (ν ≤ ~0.03 η at the restart, more as π narrows).
         Measured (BBOB f15–f24, D = 2 and 5, 15 instances; rastrigin/schwefel 2-D, 40 seeds; see
-        docs/readme_fragments/restarts.md) 0.5 beat 0.25, 1 and 2 at the 0.1 % target, hence the
+        docs/algorithm.md) 0.5 beat 0.25, 1 and 2 at the 0.1 % target, hence the
         default, but no scale beat restarts *without* memory: ``restart_memory`` is off by default.
 
         Their floor: the memory repulsors share ``memory_nu_min`` (None: ``nu_min``) equally among

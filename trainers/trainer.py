@@ -89,7 +89,8 @@ GUARD_CODES: dict[str, int] = {
 
 #: Strategy-info keys logged as ``train/<key>`` when the strategy reports them.
 _TRAIN_TAGS = {
-    key: f"train/{key}" for key in ("kl", "eta", "nu", "omega", "n_low", "n_high", "entropy", "ess")
+    key: f"train/{key}"
+    for key in ("kl", "eta", "nu", "omega", "n_low", "n_high", "entropy", "ess", "step_size_factor")
 }
 
 GymLike = str | gym.Env | VecEnv
