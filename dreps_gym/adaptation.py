@@ -125,16 +125,17 @@ def advance_path(
 
 
 def scale_within_bound(
-    old: Gaussian, new: Gaussian, log_factor: float, bound: float
+    old: Gaussian, new: Gaussian, log_factor: float, bound: float, kl: float | None = None
 ) -> tuple[Gaussian, float, float]:
     """``N(μ', f Σ')`` with ``ln f`` taken toward 0 until KL(· ‖ old) ≤ bound; returns ``(policy, f, KL)``.
 
     ``new`` already satisfies the bound (the KL guard made sure), and the KL of the scaled policy,
     ``KL(1) + ½((f − 1) tr(Σ⁻¹Σ') − D ln f)``, is convex in ln f, so the allowed factors form an interval
     around 1 and halving ln f reaches it. The closed form picks the factor; :meth:`Gaussian.kl` checks it,
-    and if rounding still breaks the bound the unscaled ``new`` is returned.
+    and if rounding still breaks the bound the unscaled ``new`` is returned. ``kl`` is KL(new ‖ old) when
+    the caller has it (the guard computed it), sparing a factorisation per update.
     """
-    base = new.kl(old)
+    base = new.kl(old) if kl is None else kl
     white = solve_lower(old.chol, new.chol)
     trace = float(np.sum(white * white))
     for _ in range(60):

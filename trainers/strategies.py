@@ -107,7 +107,6 @@ class REPS(Strategy):
         self._stopped = False
         self._stop = ""
         self._population0: int | None = None
-        self._n_reuse = self.params["n_reuse"]
         self._run_best = np.zeros(0)  # best batch reward of each update of the current run
         self._run_range = 0.0  # the current run's first batch reward range
         self._optima: list[tuple[Gaussian, float]] = []  # converged (policy, last batch mean reward)
@@ -153,7 +152,16 @@ class REPS(Strategy):
         first ask, else ``N₀ · incpopsize^k`` after k restarts (N₀: the first ask's n)."""
         if self.params["restarts"] == 0 or self._population0 is None:
             return None
-        return max(1, int(self._population0 * self.params["incpopsize"] ** self._restart))
+        return max(1, self._grown(self._population0))
+
+    @property
+    def _n_reuse(self) -> int:
+        """How many earlier rollouts are kept: ``n_reuse``, grown with the population after restarts."""
+        return self._grown(self.params["n_reuse"])
+
+    def _grown(self, value: int) -> int:
+        """``value`` × incpopsize per restart done: IPOP's growth of the population and of the reuse."""
+        return int(value * self.params["incpopsize"] ** self._restart)
 
     @property
     def optima(self) -> list[tuple[Gaussian, float]]:
@@ -198,7 +206,6 @@ class REPS(Strategy):
             return reason
         self._restart += 1
         self._policy = self._initial
-        self._n_reuse = max(0, int(self.params["n_reuse"] * self.params["incpopsize"] ** self._restart))
         self._buffer_thetas, self._buffer_rewards = np.zeros((0, self.dim)), np.zeros(0)
         self._buffer_batch = np.zeros(0, dtype=np.int64)
         self._batch_policies = {}
@@ -294,7 +301,7 @@ class REPS(Strategy):
         n_eff = 1.0 / float(weights @ weights)
         self._path, log_factor = advance_path(self._path, weights @ thetas - old.mean, old, n_eff)
         bound = self.params["epsilon"] * (1.0 + self.params["kl_tolerance"])
-        scaled, factor, kl = scale_within_bound(old, new_policy, log_factor, bound)
+        scaled, factor, kl = scale_within_bound(old, new_policy, log_factor, bound, float(info["kl"]))
         info.update(step_size_factor=factor, kl=kl, entropy=scaled.entropy())
         return scaled
 
@@ -319,8 +326,8 @@ class REPS(Strategy):
         data, arrays = super().get_state()
         ids = sorted(self._batch_policies)
         data.update(params=self.params, batch_ids=ids)
-        arrays["step_size_path"] = self._path
         arrays.update(
+            step_size_path=self._path,
             buffer_thetas=self._buffer_thetas,
             buffer_rewards=self._buffer_rewards,
             buffer_batch=self._buffer_batch,
@@ -335,7 +342,6 @@ class REPS(Strategy):
                 "stopped": self._stopped,
                 "stop": self._stop,
                 "population0": self._population0,
-                "n_reuse": self._n_reuse,
                 "run_range": self._run_range,
                 "optima_rewards": [r for _, r in self._optima],
             }
@@ -365,7 +371,6 @@ class REPS(Strategy):
             int(i): Gaussian(m, c)
             for i, m, c in zip(data["batch_ids"], arrays["batch_means"], arrays["batch_covs"], strict=True)
         }
-        self._n_reuse = self.params["n_reuse"]
         state = data.get("restart")
         if not self.params["restarts"] or state is None:
             return
@@ -378,7 +383,6 @@ class REPS(Strategy):
         self._stop = str(state.get("stop", ""))
         population0 = state.get("population0")
         self._population0 = None if population0 is None else check_count(population0, "population0", 1)
-        self._n_reuse = check_count(state["n_reuse"], "restart.n_reuse")
         self._run_range = float(state["run_range"])
         self._run_best = np.asarray(arrays["run_best"], dtype=np.float64).reshape(-1)
         means = np.asarray(arrays["optima_means"], dtype=np.float64).reshape(-1, self.dim)
