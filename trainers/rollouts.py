@@ -179,3 +179,20 @@ def make_evaluator(venv: VecEnv, batch_env: gym.Env | None) -> RolloutEvaluator:
         assert isinstance(venv, SubprocVecEnv)
         return SubprocBatchEvaluator(venv)
     return VecEnvEvaluator(venv)
+
+
+def registered_id(env_id: str) -> str:
+    """The id Gymnasium registered for ``env_id``: a ``module:id`` form (see :func:`importable_id`) has its
+    module imported and is compared as the plain id, so a model trained through a worker's id names the
+    same task as one trained in-process."""
+    import importlib
+
+    import dreps_gym  # noqa: F401  (registers our ids)
+
+    module, sep, name = env_id.rpartition(":")
+    if sep:
+        importlib.import_module(module)
+    try:
+        return gym.spec(name).id
+    except gym.error.Error as err:
+        raise ValueError(f"env id {env_id!r} is not registered with Gymnasium ({err})") from None

@@ -1,10 +1,15 @@
 """``dreps-gym replay MODEL.zip``: run a saved policy on its task, print what it does, and show it.
 
 A learning curve says how good a policy is, not what it does. Replay runs the saved policy's mean (and
-``n_samples`` draws from it) on the task, prints the reward and the task's figures (bottles down,
-crossed, path length; tracking error), and writes a picture: for the WAM tasks an animated GIF of the
-motion (PyBullet TinyRenderer frames along the trajectory), for the 2-D task a PNG of the landscape,
-a batch of samples, the policy and the clusters DREPS forms from that batch, with axes.
+``n_samples`` draws from it) on the task, prints the reward and the task's figures, and writes a picture:
+
+* the WAM tasks: a GIF or MP4 of the motion (PyBullet TinyRenderer frames along the trajectory), with the
+  bottles down, crossed and path length, or the tracking error;
+* the 2-D task: a PNG of the landscape at the task's scale with its optima, a batch of samples, the
+  policy and the clusters DREPS forms from that batch (an inset zooms in when the policy is small);
+* any wrapped Gymnasium env (``dreps_gym/Episodic-v0``, ``dreps_gym/*-linear-v0``): a GIF or MP4 of the
+  policy mean's episode through the env's ``rgb_array`` mode, with the return and episode length, and
+  with ``n_episodes`` the mean and standard deviation over episode seeds ``seed, seed + 1, ...``.
 
 Every bottle result is learned on the fast kinematic backend; ``backend="pybullet"`` replays the same
 policy in physics, which is how to see whether it really works.
@@ -15,10 +20,13 @@ from __future__ import annotations
 import argparse
 import copy
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from trainers.experiments.video import VIDEO_SUFFIXES, fit_frames, pick_frames, write_png, write_video
 
 #: The dreps-gym task of a model file, when its id is not stored: told apart by the saved env options,
 #: then by the number of policy parameters.
@@ -29,9 +37,13 @@ _IDS_BY_KWARG = {
 }
 _IDS_BY_DIM = {20: "dreps_gym/WamBottles-v0", 84: "dreps_gym/WamCircle-v0", 2: "dreps_gym/Multimodal2D-v0"}
 WAM_IDS = ("dreps_gym/WamBottles-v0", "dreps_gym/WamCircle-v0")
+PICTURE_IDS = ("dreps_gym/Multimodal2D-v0",)
 DEFAULT_FPS = 10
 DEFAULT_FRAMES = 40
 DEFAULT_SIZE = (160, 120)
+#: A Gymnasium episode's frames: every step, up to this many (evenly thinned beyond).
+GYM_MAX_FRAMES = 1000
+GYM_SIZE = (320, 320)
 
 
 def replay(
@@ -42,61 +54,150 @@ def replay(
     seed: int = 0,
     fps: int = DEFAULT_FPS,
     env_id: str | None = None,
-    n_frames: int = DEFAULT_FRAMES,
-    size: tuple[int, int] = DEFAULT_SIZE,
+    n_frames: int | None = None,
+    size: tuple[int, int] | None = None,
     verbose: bool = True,
+    n_episodes: int = 1,
 ) -> dict[str, Any]:
     """Replay a model saved by ``EpisodicTrainer.save``; return (and print) what its policy does.
 
     :param n_samples: policy samples run besides the mean (drawn with ``seed``).
     :param backend: bottles only: ``"pybullet"`` or ``"kinematic"`` instead of the saved backend.
-    :param out: the picture to write: ``.gif`` for the WAM tasks, ``.png`` for the 2-D task; default
-        ``<model>_replay.gif`` / ``.png`` beside the model file.
+    :param out: the file to write: ``.gif`` or ``.mp4`` for the WAM tasks and the Gymnasium envs, ``.png``
+        for the 2-D task; default ``<model>_replay.gif`` / ``.png`` beside the model file.
     :param env_id: the task's id, when it cannot be told from the model file.
-    :param n_frames, size, fps: the animation's frame count, ``(width, height)`` and frame rate.
-    :returns: ``{"env_id", "env_kwargs", "mean": {reward and info}, "samples": [...], "out", "frames"}``.
+    :param n_frames, size, fps: the animation's frame count (WAM: 40; Gymnasium: every step), ``(width,
+        height)`` (WAM: 160x120; Gymnasium: fit into 320x320) and frame rate.
+    :param n_episodes: Gymnasium envs: episodes of the policy mean (seeds ``seed``, ``seed + 1``, ...); the
+        first one is filmed.
+    :returns: ``{"env_id", "env_kwargs", "mean": {reward and info}, "samples": [...], "out", "frames"}``
+        plus, for Gymnasium envs, ``"episodes"`` (return and length of each).
     """
-    import gymnasium as gym
-
     from envs import checks
     from trainers.trainer import EpisodicTrainer
 
     n_samples = checks.integer("n_samples", n_samples, 0, 10_000)
     seed = checks.integer("seed", seed, 0)
     fps = checks.integer("fps", fps, 1, 100)
-    n_frames = checks.integer("n_frames", n_frames, 2, 1000)
+    n_episodes = checks.integer("n_episodes", n_episodes, 1, 10_000)
+    if n_frames is not None:
+        n_frames = checks.integer("n_frames", n_frames, 2, 10_000)
     model = EpisodicTrainer.load(model_path)
     env_id, kwargs = _task_of(model, env_id, backend)
-    env = gym.make(env_id, render_mode="rgb_array", **kwargs).unwrapped
-    try:
-        policy = model.policy
-        thetas = np.vstack([policy.mean[None, :], policy.sample(n_samples, np.random.default_rng(seed))])
-        rewards, info = env.evaluate_batch(thetas)
-        rows = [_row(float(rewards[k]), info, k) for k in range(len(thetas))]
-        result: dict[str, Any] = {
-            "env_id": env_id,
-            "env_kwargs": kwargs,
-            "mean": rows[0],
-            "samples": rows[1:],
-        }
-        path = _output_path(model_path, out, env_id)
-        if env_id in WAM_IDS:
-            frames = env.render_trajectory(policy.mean, n_frames=n_frames, width=size[0], height=size[1])
-            write_gif(path, frames, fps)
-            result["frames"] = len(frames)
-        else:
-            write_png(path, _policy_picture(model, env, seed))
-            result["frames"] = 1
-        result["out"] = str(path)
-    finally:
-        env.close()
+    what = _Request(_output_path(model_path, out, env_id), n_samples, seed, fps, n_frames, size, n_episodes)
+    if env_id in WAM_IDS or env_id in PICTURE_IDS:
+        if n_episodes != 1:
+            raise ValueError(f"n_episodes: {env_id} is deterministic; it applies to Gymnasium envs")
+        result = _replay_task(model, env_id, kwargs, what)
+    else:
+        result = _replay_gym(model_path, env_id, kwargs, what)
+    result["out"] = str(what.path)
     if verbose:
         print(format_result(result))
     return result
 
 
+@dataclass(frozen=True)
+class _Request:
+    """What to write and run: the output file, samples, seed and the film's settings."""
+
+    path: Path
+    n_samples: int
+    seed: int
+    fps: int
+    n_frames: int | None
+    size: tuple[int, int] | None
+    n_episodes: int
+
+
+def _replay_task(model: Any, env_id: str, kwargs: dict[str, Any], what: _Request) -> dict[str, Any]:
+    """The WAM tasks (a film of the motion) and the 2-D task (a picture of the policy)."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, render_mode="rgb_array", **kwargs).unwrapped
+    try:
+        result = _evaluate_rows(model.policy, env, env_id, kwargs, what.n_samples, what.seed)
+        if env_id in WAM_IDS:
+            width, height = what.size or DEFAULT_SIZE
+            frames = env.render_trajectory(
+                model.policy.mean, n_frames=what.n_frames or DEFAULT_FRAMES, width=width, height=height
+            )
+            write_video(what.path, frames, what.fps)
+            result["frames"] = len(frames)
+        else:
+            write_png(what.path, _policy_picture(model, env, what.seed))
+            result["frames"] = 1
+    finally:
+        env.close()
+    return result
+
+
+def _replay_gym(
+    model_path: str | Path, env_id: str, kwargs: dict[str, Any], what: _Request
+) -> dict[str, Any]:
+    """A wrapped Gymnasium env: the mean's episodes (the first one filmed) and the samples' returns."""
+    import gymnasium as gym
+
+    from envs.recording import record_episode
+    from envs.wrappers import EpisodicWrapper
+    from trainers.rollouts import importable_id
+    from trainers.trainer import EpisodicTrainer
+
+    env = gym.make(importable_id(env_id), **kwargs)
+    try:
+        wrapper = env.unwrapped
+        if not isinstance(wrapper, EpisodicWrapper):
+            raise ValueError(
+                f"replay cannot show {env_id}: it is neither a dreps-gym task nor a wrapped Gymnasium env"
+            )
+        model = EpisodicTrainer.load(model_path, env=env)  # puts the saved observation normaliser back
+        wrapper.update_normalizer = False
+        size, seed = what.size or GYM_SIZE, what.seed
+        episodes = [
+            record_episode(wrapper, model.policy.mean, seed + k, render=k == 0, size=size)
+            for k in range(what.n_episodes)
+        ]
+        frames = fit_frames(pick_frames(episodes[0].frames, what.n_frames or GYM_MAX_FRAMES), size)
+        write_video(what.path, frames, what.fps)
+        returns = np.array([e.episode_return for e in episodes])
+        mean_row: dict[str, Any] = {"reward": float(returns.mean()), "length": episodes[0].length}
+        if what.n_episodes > 1:
+            lengths = np.array([e.length for e in episodes])
+            mean_row.update(reward_std=float(returns.std()), length_mean=float(lengths.mean()))
+        samples = model.policy.sample(what.n_samples, np.random.default_rng(seed))
+        sample_rows = [
+            {"reward": r.episode_return, "length": r.length}
+            for r in (record_episode(wrapper, theta, seed, render=False) for theta in samples)
+        ]
+        episode_rows = [{"return": e.episode_return, "length": e.length} for e in episodes]
+    finally:
+        env.close()
+    return {
+        "env_id": env_id,
+        "env_kwargs": kwargs,
+        "mean": mean_row,
+        "samples": sample_rows,
+        "episodes": episode_rows,
+        "seed": seed,
+        "frames": len(frames),
+    }
+
+
+def _evaluate_rows(
+    policy: Any, env: Any, env_id: str, kwargs: dict[str, Any], n_samples: int, seed: int
+) -> dict[str, Any]:
+    thetas = np.vstack([policy.mean[None, :], policy.sample(n_samples, np.random.default_rng(seed))])
+    rewards, info = env.evaluate_batch(thetas)
+    rows = [_row(float(rewards[k]), info, k) for k in range(len(thetas))]
+    return {"env_id": env_id, "env_kwargs": kwargs, "mean": rows[0], "samples": rows[1:]}
+
+
 def _task_of(model: Any, env_id: str | None, backend: str | None) -> tuple[str, dict[str, Any]]:
-    """The env id and ``gym.make`` options of a loaded model (``backend`` overriding the saved one)."""
+    """The registered env id and ``gym.make`` options of a loaded model (``backend`` overriding the saved
+    one). Ids are compared as Gymnasium registered them: ``dreps_gym:dreps_gym/WamBottles-v0`` (the form
+    worker processes make) is ``dreps_gym/WamBottles-v0``."""
+    from trainers.rollouts import registered_id
+
     kwargs = dict(getattr(model, "env_kwargs", None) or {})
     if env_id is None:
         env_id = getattr(model, "env_id", None)
@@ -106,6 +207,7 @@ def _task_of(model: Any, env_id: str | None, backend: str | None) -> tuple[str, 
         env_id = _IDS_BY_DIM.get(int(np.size(model.policy.mean)))
     if env_id is None:
         raise ValueError("cannot tell the model's task from its file; pass env_id (--env ID)")
+    env_id = registered_id(env_id)
     if backend is not None:
         if env_id != "dreps_gym/WamBottles-v0":
             raise ValueError(f"backend applies to dreps_gym/WamBottles-v0 only, not {env_id}")
@@ -134,6 +236,13 @@ def format_result(result: Mapping[str, Any]) -> str:
         return f"{label}: " + " ".join(parts)
 
     lines = [f"{result['env_id']} {dict(result['env_kwargs'])}", line("mean", result["mean"])]
+    episodes = result.get("episodes") or []
+    if len(episodes) > 1:
+        mean = result["mean"]
+        lines.append(
+            f"policy mean over {len(episodes)} episodes (seeds {result.get('seed', 0)}..): return "
+            f"{mean['reward']:.4g} ± {mean['reward_std']:.3g} (std), length {mean['length_mean']:.4g}"
+        )
     lines += [line(f"sample {k}", row) for k, row in enumerate(result["samples"])]
     if result.get("out"):
         lines.append(f"wrote {result['out']} ({result['frames']} frame{'s' * (result['frames'] != 1)})")
@@ -141,45 +250,20 @@ def format_result(result: Mapping[str, Any]) -> str:
 
 
 def _output_path(model_path: str | Path, out: str | Path | None, env_id: str) -> Path:
-    suffix = ".gif" if env_id in WAM_IDS else ".png"
+    suffixes = (".png",) if env_id in PICTURE_IDS else VIDEO_SUFFIXES
     if out is None:
         model_path = Path(model_path)
-        return model_path.with_name(f"{model_path.stem}_replay{suffix}")
+        return model_path.with_name(f"{model_path.stem}_replay{suffixes[0]}")
     path = Path(out)
-    if path.suffix.lower() != suffix:
-        raise ValueError(f"out must end in {suffix} for {env_id}, got {path}")
+    if path.suffix.lower() not in suffixes:
+        raise ValueError(f"out must end in {' or '.join(suffixes)} for {env_id}, got {path}")
     return path
 
 
-def write_gif(path: str | Path, frames: list[np.ndarray], fps: int) -> None:
-    """An endlessly looping GIF of RGB frames (Pillow, which matplotlib already depends on)."""
-    image_module = _pillow()
-    images = [image_module.fromarray(np.asarray(frame, dtype=np.uint8)) for frame in frames]
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    images[0].save(
-        path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0, optimize=True
-    )
-
-
-def write_png(path: str | Path, image: np.ndarray) -> None:
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    _pillow().fromarray(np.asarray(image, dtype=np.uint8)).save(path)
-
-
-def _pillow() -> Any:
-    try:
-        from PIL import Image
-    except ImportError as err:  # pragma: no cover - Pillow comes with matplotlib
-        raise ImportError('replay needs Pillow: pip install "dreps-gym[replay]"') from err
-    return Image
-
-
 def _policy_picture(model: Any, env: Any, seed: int) -> np.ndarray:
-    """The 2-D picture with axes: landscape, one update's worth of samples, the policy and the clusters
-    the strategy forms from them (a copy of the strategy is told the batch; the model is untouched).
-    In more than two dimensions, the env's own render of the first two coordinates."""
-    from trainers.callbacks import PolicyImageCallback
-
+    """The 2-D picture: one update's worth of samples, the policy and the clusters the strategy forms from
+    them (a copy of the strategy is told the batch; the model is untouched), on the landscape at the
+    task's scale. In more than two dimensions, the env's own render of the first two coordinates."""
     policy = model.policy
     thetas = policy.sample(int(model.n_rollouts), np.random.default_rng(seed))
     rewards, _ = env.evaluate_batch(thetas)
@@ -189,10 +273,90 @@ def _policy_picture(model: Any, env: Any, seed: int) -> np.ndarray:
             policy.mean, policy.cov, info.get("clusters_low") or (), info.get("clusters_high") or ()
         )
         return env.render()
-    model.set_env(env)  # the callback shades the landscape from a copy of the model's env
-    callback = PolicyImageCallback()
-    callback.init_callback(model)
-    return callback.draw(thetas, rewards, info)
+    mean_reward = float(env.evaluate_batch(policy.mean[None, :])[0][0])
+    title = (
+        f"after {model.n_updates} updates: policy mean's reward {mean_reward:.4g} "
+        f"(optimum {env.optimum_reward:.4g})"
+    )
+    return draw_landscape_2d(env, policy.mean, policy.cov, thetas, info, title)
+
+
+#: Grid points per axis of the landscape (the whole frame, and the inset).
+_GRID = 160
+#: Below this share of the frame's width, the policy's 2-sigma ellipse gets an inset.
+_INSET_SHARE = 0.05
+
+
+def draw_landscape_2d(
+    env: Any, mean: np.ndarray, cov: np.ndarray, thetas: np.ndarray, info: Mapping[str, Any], title: str
+) -> np.ndarray:
+    """The landscape over a frame holding every optimum and the policy, the optima marked; an inset zooms
+    onto the policy when its 2-sigma ellipse is too small to see (a converged policy is ~1e-3 wide)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    optima = np.asarray(env.psi, dtype=np.float64)
+    points = np.vstack([optima, mean[None, :]])
+    centre, half = points.mean(axis=0), 0.5 * np.ptp(points, axis=0).max() + 1.0
+    lo, hi = centre - half, centre + half
+    fig = Figure(figsize=(6, 5.4), dpi=80)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    filled = _shade(ax, env, lo, hi)
+    fig.colorbar(filled, ax=ax, label="reward", shrink=0.85)
+    ax.plot(*optima.T, "w*", markersize=14, markeredgecolor="k", label="optima", zorder=5)
+    _draw_policy(ax, mean, cov, thetas, info)
+    ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), xlabel="θ₁", ylabel="θ₂", aspect="equal")
+    ax.legend(loc="lower left", fontsize=8)
+    spread = 2.0 * np.sqrt(np.linalg.eigvalsh(cov).max())
+    if 2 * spread < _INSET_SHARE * (hi[0] - lo[0]):
+        _inset(ax, env, mean, cov, thetas, info, spread)
+    ax.set_title(title, fontsize=9)
+    fig.subplots_adjust(left=0.1, right=0.95, bottom=0.08, top=0.93)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def _shade(ax: Any, env: Any, lo: np.ndarray, hi: np.ndarray) -> Any:
+    xs, ys = np.linspace(lo[0], hi[0], _GRID), np.linspace(lo[1], hi[1], _GRID)
+    grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    rewards = np.asarray(env.evaluate_batch(grid)[0]).reshape(_GRID, _GRID)
+    return ax.contourf(xs, ys, rewards, levels=20, cmap="viridis")
+
+
+def _draw_policy(
+    ax: Any, mean: np.ndarray, cov: np.ndarray, thetas: np.ndarray, info: Mapping[str, Any]
+) -> None:
+    from trainers.callbacks import _ellipse
+
+    ax.scatter(thetas[:, 0], thetas[:, 1], s=6, c="k", zorder=3, label="samples")
+    for cluster_mean, cluster_cov in info.get("clusters_low") or []:
+        _ellipse(ax, cluster_mean, cluster_cov, color="tab:red", style="--")
+    for cluster_mean, cluster_cov in info.get("clusters_high") or []:
+        _ellipse(ax, cluster_mean, cluster_cov, color="tab:orange", style="--")
+    _ellipse(ax, mean, cov, color="white", style="-")
+    ax.plot(*mean, "r+", markersize=12, markeredgewidth=2, zorder=6, label="policy mean")
+
+
+def _inset(
+    ax: Any,
+    env: Any,
+    mean: np.ndarray,
+    cov: np.ndarray,
+    thetas: np.ndarray,
+    info: Mapping[str, Any],
+    spread: float,
+) -> None:
+    half = max(3.0 * spread, 1e-9)
+    inset = ax.inset_axes((0.58, 0.58, 0.4, 0.4))
+    lo, hi = mean - half, mean + half
+    _shade(inset, env, lo, hi)
+    _draw_policy(inset, mean, cov, thetas, info)
+    inset.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect="equal", xticks=[], yticks=[])
+    inset.text(
+        0.5, 0.03, f"zoom: ±{half:.2g}", transform=inset.transAxes, ha="center", color="w", fontsize=7
+    )
+    ax.indicate_inset_zoom(inset, edgecolor="white")
 
 
 # ---------------------------------------------------------------------------------------------- CLI
@@ -201,23 +365,49 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("model", help="a model.zip written by train")
     parser.add_argument("--n-samples", type=int, default=0, help="policy samples to run besides the mean")
     parser.add_argument(
+        "--n-episodes",
+        type=int,
+        default=1,
+        help="Gymnasium envs: episodes of the policy mean (seeds SEED, SEED+1, ...): mean and std of the "
+        "return; the first is filmed",
+    )
+    parser.add_argument(
         "--backend",
         choices=("pybullet", "kinematic"),
         help="bottles: replay on this backend (physics: pybullet)",
     )
-    parser.add_argument("--out", help="GIF (WAM tasks) or PNG (2-D task) to write; default beside the model")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the samples")
-    parser.add_argument("--fps", type=int, default=DEFAULT_FPS, help="frames per second of the GIF")
-    parser.add_argument("--frames", type=int, default=DEFAULT_FRAMES, help="frames of the GIF")
-    parser.add_argument("--size", default="160x120", help="WIDTHxHEIGHT of the GIF frames")
+    parser.add_argument(
+        "--out",
+        help="the film (.gif, or .mp4 with the video extra) or, for the 2-D task, the .png to write; "
+        "default beside the model",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the samples and the first episode")
+    parser.add_argument("--fps", type=int, default=DEFAULT_FPS, help="frames per second of the film")
+    parser.add_argument(
+        "--frames",
+        type=int,
+        help=f"frames of the film (WAM tasks: {DEFAULT_FRAMES}; Gymnasium envs: every step, evenly thinned "
+        f"beyond {GYM_MAX_FRAMES})",
+    )
+    parser.add_argument(
+        "--size",
+        help="WIDTHxHEIGHT of the frames (WAM tasks: 160x120; Gymnasium envs: fitted into 320x320)",
+    )
     parser.add_argument("--env", help="the task's Gymnasium id, if the model file does not tell")
+
+
+def parse_size(text: str | None) -> tuple[int, int] | None:
+    """``"160x120"`` -> ``(160, 120)``; None stays None."""
+    if text is None:
+        return None
+    width, _, height = str(text).lower().partition("x")
+    if not (width.isdigit() and height.isdigit() and int(width) >= 2 and int(height) >= 2):
+        raise ValueError(f"--size must be WIDTHxHEIGHT, e.g. 160x120, got {text!r}")
+    return int(width), int(height)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``replay`` from parsed arguments; a bad argument is a ``ValueError`` (exit 2 in the CLI)."""
-    width, _, height = str(args.size).lower().partition("x")
-    if not (width.isdigit() and height.isdigit()):
-        raise ValueError(f"--size must be WIDTHxHEIGHT, e.g. 160x120, got {args.size!r}")
     replay(
         args.model,
         n_samples=args.n_samples,
@@ -227,6 +417,7 @@ def run(args: argparse.Namespace) -> int:
         fps=args.fps,
         env_id=args.env,
         n_frames=args.frames,
-        size=(int(width), int(height)),
+        size=parse_size(args.size),
+        n_episodes=args.n_episodes,
     )
     return 0
