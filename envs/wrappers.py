@@ -235,6 +235,9 @@ class EpisodicWrapper(EpisodicEnv):
         self.vectorization_mode, self.num_workers = vectorization_mode, int(num_workers)
         self.progress_bar = bool(progress_bar)
         self._vector_env: gym.vector.VectorEnv | None = None
+        #: Runs a batch's jobs elsewhere (e.g. on Ray actors) instead of the two paths here; the seeds,
+        #: the frozen scale and the merge in row order stay in this env, so the numbers do not change.
+        self.job_runner: Callable[[list[Job]], list[RolloutResult]] | None = None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -272,7 +275,10 @@ class EpisodicWrapper(EpisodicEnv):
         seeds = self.episode_seeds(len(thetas))
         scale = self.observation_scale()
         jobs = [(theta, row, scale) for theta, row in zip(thetas, seeds, strict=True)]
-        results = self._run_vectorized(jobs) if self.vectorization_mode else self._run_here(jobs)
+        if self.job_runner is not None:
+            results = self.job_runner(jobs)
+        else:
+            results = self._run_vectorized(jobs) if self.vectorization_mode else self._run_here(jobs)
         if self.update_normalizer:
             for result in results:
                 self.normalizer.merge(result.obs_count, result.obs_mean, result.obs_m2)
@@ -336,6 +342,9 @@ class EpisodicWrapper(EpisodicEnv):
         )
 
     def close(self) -> None:
+        runner, self.job_runner = self.job_runner, None
+        if runner is not None and callable(getattr(runner, "close", None)):
+            runner.close()
         if self._vector_env is not None:
             self._vector_env.close()
             self._vector_env = None

@@ -30,6 +30,7 @@ dreps-gym: REPS, nDREPS and DREPS episodic policy search on Gymnasium tasks.
 
 Commands:
   train CONFIG     train the strategies of a YAML config, save each model, print its result
+  train --env ID   train any Gymnasium env with a Box action space (defaults: configs/hyperparams/)
   compare CONFIG   the strategies of a config x seeds in parallel (SB3 agents opt-in): TensorBoard
                    logs, curves.csv, curves.png (median + IQR), summary.md (successes, rewards, time)
   plot RUN_DIR     re-draw the curves of finished compare folders (no re-run)
@@ -151,19 +152,32 @@ def _strategy_option(parser: argparse.ArgumentParser, text: str) -> None:
 def _add_train(sub: Any) -> None:
     train = sub.add_parser(
         "train",
-        help="train from a YAML config",
+        help="train from a YAML config, or any Gymnasium env with --env",
         description="Train the strategies of CONFIG (or only --strategy), log to TensorBoard, save the "
         "models and print each one's result (final reward of the policy mean, rollouts, wall time). "
         "One timestep is one rollout. Each run writes OUT/<config name>/<strategy>_seed<N>_<k>/ with "
-        "the event file, model.zip and curve.png.",
+        "the event file, model.zip and curve.png. Without a CONFIG, --env ID trains a step-based "
+        "Gymnasium env through the episodic wrapper with the defaults of configs/hyperparams/gym.yml "
+        "(or a fallback rule for ids it lacks), as rl-baselines3-zoo does.",
         epilog=CONFIG_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    train.add_argument("config", type=Path, help="YAML config file, e.g. configs/multimodal2d.yaml")
+    train.add_argument(
+        "config", nargs="?", type=Path, help="YAML config file, e.g. configs/multimodal2d.yaml"
+    )
+    train.add_argument("--env", metavar="ID", help="a Gymnasium id with a Box action space, e.g. Reacher-v5")
+    train.add_argument("--episodes", type=int, metavar="E", help="--env: episodes to train for (the budget)")
+    train.add_argument(
+        "--params",
+        nargs="+",
+        metavar="KEY:VALUE",
+        help="--env: override entries of the table's row, e.g. init_std:0.3 n_reuse:40 policy:rbf",
+    )
+    train.add_argument("--hyperparams", type=Path, metavar="FILE", help="--env: another per-env table")
     _strategy_option(
         train,
-        "strategy to train (default: every strategy of the config; a registry name missing from the "
-        "config runs with its default parameters)",
+        "strategy to train (default: every strategy of the config, dreps with --env; a registry name "
+        "missing from the config runs with its default parameters)",
     )
     train.add_argument("--seed", type=int, default=0, help="random seed of the run (default: 0)")
     train.add_argument(
@@ -174,9 +188,21 @@ def _add_train(sub: Any) -> None:
     )
     train.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default: runs/)")
     train.add_argument("--n-envs", type=int, help="override the config's n_envs (>= 1)")
+    _rollout_options(train)
     train.add_argument("--verbose", type=int, default=0, help="1 prints the logged table every update")
     train.add_argument("--progress-bar", action="store_true", help="show a progress bar (tqdm + rich)")
     train.set_defaults(func=cmd_train)
+
+
+def _rollout_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--rollout-backend",
+        choices=("local", "vector", "ray"),
+        default="local",
+        help="where a batch's rollouts run: in this process (default), vector: K worker processes, "
+        "ray: K Ray actors (RAY_ADDRESS joins a cluster)",
+    )
+    parser.add_argument("--rollout-workers", type=int, metavar="K", help="workers of vector/ray (default 2)")
 
 
 def _add_compare(sub: Any) -> None:
@@ -332,12 +358,11 @@ def _canonical(name: str) -> str:
 
 def cmd_train(args: argparse.Namespace) -> int:
     """Train each selected strategy of the config once (seed ``--seed``), save it and print its result."""
-    from trainers.experiments.config import load_config
-
-    cfg = load_config(args.config)
+    cfg = _train_config(args)
     _option(args.total_timesteps, "--total-timesteps", 1)
     _option(args.seed, "--seed", 0)
     _option(args.n_envs, "--n-envs", 1)
+    _option(args.rollout_workers, "--rollout-workers", 1)
     names = [_canonical(name) for name in args.strategy] if args.strategy else list(cfg["strategies"])
     _check_trainable(names)
     total = args.total_timesteps or cfg["total_timesteps"]
@@ -352,6 +377,33 @@ def cmd_train(args: argparse.Namespace) -> int:
         )
     print(f"TensorBoard logs in {log_dir}  ->  tensorboard --logdir {args.out}")
     return 0
+
+
+def _train_config(args: argparse.Namespace) -> dict[str, Any]:
+    """The config of ``train``: the YAML file, or (``--env``) the per-env table's row for the env."""
+    if args.config is not None and args.env is not None:
+        raise ValueError("train: give a CONFIG or --env ID, not both")
+    if args.env is None:
+        if args.config is None:
+            raise ValueError("train: give a CONFIG file or --env ID")
+        for option in ("episodes", "params", "hyperparams"):
+            if getattr(args, option) is not None:
+                raise ValueError(f"--{option}: only with --env (a config sets its own)")
+        from trainers.experiments.config import load_config
+
+        return load_config(args.config)
+    from trainers.experiments.zoo import describe, parse_params, zoo_config
+
+    _option(args.episodes, "--episodes", 1)
+    strategies = [_canonical(name) for name in args.strategy or ["dreps"]]
+    if len(strategies) != 1:
+        raise ValueError("--env trains one --strategy at a time")
+    args.strategy = strategies
+    cfg, source = zoo_config(
+        args.env, strategies[0], args.episodes, parse_params(args.params), args.hyperparams
+    )
+    print(describe(cfg, strategies[0], source))
+    return cfg
 
 
 def _check_trainable(names: list[str]) -> None:
@@ -376,6 +428,8 @@ def _train_one(cfg: dict[str, Any], name: str, args: argparse.Namespace, total: 
         progress_bar=args.progress_bar,
         save_model=True,
         tb_log_interval=1,
+        rollout_backend=args.rollout_backend,
+        rollout_workers=args.rollout_workers,
     )
     result = run_job(cfg, name, args.seed, str(log_dir), options)
     run_dir = Path(result.extra["run_dir"] or log_dir)

@@ -58,6 +58,8 @@ class TrainerPersistence:
     log_policy_mean: bool
     image_interval: int
     env_kwargs: dict[str, Any]
+    rollout_backend: str
+    rollout_workers: int
     env_id: str | None
     num_timesteps: int
     _n_updates: int
@@ -96,6 +98,8 @@ class TrainerPersistence:
                 "log_policy_mean": self.log_policy_mean,
                 "image_interval": self.image_interval,
                 "env_kwargs": self.env_kwargs,
+                "rollout_backend": self.rollout_backend,
+                "rollout_workers": self.rollout_workers,
             },
             "env_id": self.env_id,
             "num_timesteps": self.num_timesteps,

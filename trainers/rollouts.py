@@ -9,6 +9,17 @@ evaluate a batch through it:
 * :class:`SubprocBatchEvaluator`: a ``SubprocVecEnv`` whose envs all have the batched path: the batch is
   split over the workers, one message each way per worker and update;
 * :class:`VecEnvEvaluator`: any other ``VecEnv``, stepped ``num_envs`` rollouts at a time.
+
+Where the rollouts of a batch run is the trainer's ``rollout_backend`` (:data:`ROLLOUT_BACKENDS`), with
+``rollout_workers=K``:
+
+* ``"local"``: in this process (or the ``n_envs`` sub-processes of an id), as above;
+* ``"vector"``: ``K`` worker processes of this machine: an episodic wrapper's own Gymnasium vector env
+  (``vectorization_mode="async"``), else a ``SubprocVecEnv`` of ``K`` copies of the env id;
+* ``"ray"``: ``K`` Ray actors, on this machine or a cluster (:mod:`trainers.remote`).
+
+A seed gives the same numbers on every backend: the wrapper draws the episode seeds and freezes the
+observation normalisation before the batch leaves, and merges the states back in row order.
 """
 
 from __future__ import annotations
@@ -22,7 +33,13 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
+from envs.wrappers import EpisodicWrapper
+from trainers.remote import RayBatchEvaluator, RayJobRunner, merge_batches
+
 GymLike = str | gym.Env | VecEnv
+ROLLOUT_BACKENDS = ("local", "vector", "ray")
+#: Workers of the ``vector`` and ``ray`` backends when ``rollout_workers`` is not given.
+DEFAULT_ROLLOUT_WORKERS = 2
 #: Per-rollout info dicts, as SB3's ``infos``.
 Infos = list[dict[str, Any]]
 
@@ -58,17 +75,36 @@ def workers_have_batch(venv: VecEnv) -> bool:
     return all(bool(flag) for flag in venv.get_attr("supports_batch")) and venv.has_attr("evaluate_batch")
 
 
-def wrap_env(env: GymLike, n_envs: int, env_kwargs: Mapping[str, Any]) -> tuple[VecEnv, gym.Env | None, int]:
+def check_rollout_backend(backend: Any, workers: Any, n_envs: int) -> tuple[str, int]:
+    """The backend's name and worker count; ``n_envs > 1`` is already a backend of its own."""
+    if backend not in ROLLOUT_BACKENDS:
+        raise ValueError(f"rollout_backend must be one of {', '.join(ROLLOUT_BACKENDS)}, got {backend!r}")
+    if workers is None:
+        workers = DEFAULT_ROLLOUT_WORKERS
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValueError(f"rollout_workers must be an integer >= 1, got {workers!r}")
+    if backend != "local" and n_envs > 1:
+        raise ValueError(f"n_envs={n_envs} and rollout_backend={backend!r} both spread rollouts: use one")
+    return str(backend), int(workers)
+
+
+def wrap_env(
+    env: GymLike, n_envs: int, env_kwargs: Mapping[str, Any], backend: str = "local", workers: int = 1
+) -> tuple[VecEnv, gym.Env | None, int]:
     """The ``VecEnv`` callbacks see, the env whose batched path is used (or None) and the env count.
 
-    An id is made with ``gym.make`` (``n_envs > 1``: a ``SubprocVecEnv``); a ``gym.Env`` is wrapped in a
-    ``DummyVecEnv``; a ``VecEnv`` is used as it is (its ``num_envs`` is the count).
+    An id is made with ``gym.make`` (``n_envs > 1``, or the ``vector`` backend on a task that is not an
+    episodic wrapper: a ``SubprocVecEnv``); a ``gym.Env`` is wrapped in a ``DummyVecEnv``; a ``VecEnv`` is
+    used as it is (its ``num_envs`` is the count).
     """
     if isinstance(env, str):
         factory = functools.partial(gym.make, importable_id(env), **env_kwargs)
         if n_envs > 1:
             return SubprocVecEnv([factory] * n_envs), None, n_envs
         env = factory()
+        if backend == "vector" and not isinstance(env.unwrapped, EpisodicWrapper):
+            env.close()  # the wrapper has vector workers of its own; other tasks get sub-processes
+            return SubprocVecEnv([factory] * workers), None, workers
     if isinstance(env, VecEnv):
         if n_envs not in (1, env.num_envs):
             raise ValueError(f"n_envs={n_envs} but the VecEnv has {env.num_envs} envs")
@@ -138,9 +174,7 @@ class SubprocBatchEvaluator(RolloutEvaluator):
             raise RuntimeError(
                 "a SubprocVecEnv worker died in evaluate_batch (its traceback is above)"
             ) from err
-        rewards = np.concatenate([np.asarray(r, dtype=np.float64) for r, _ in results])
-        keys = set.intersection(*(set(info) for _, info in results))
-        info = {key: np.concatenate([np.asarray(i[key]) for _, i in results]) for key in sorted(keys)}
+        rewards, info = merge_batches(results)
         return rewards, split_info(info, len(thetas)) if with_infos else []
 
 
@@ -171,8 +205,41 @@ class VecEnvEvaluator(RolloutEvaluator):
         return np.concatenate(rewards), infos
 
 
-def make_evaluator(venv: VecEnv, batch_env: gym.Env | None) -> RolloutEvaluator:
-    """The fastest path for this env: its batched path in-process, in the workers, or plain stepping."""
+class RayEvaluator(RolloutEvaluator):
+    """A project task's batched path split over Ray actors (:class:`trainers.remote.RayBatchEvaluator`)."""
+
+    def __init__(self, remote: RayBatchEvaluator) -> None:
+        self.remote = remote
+
+    def evaluate(self, thetas: np.ndarray, with_infos: bool) -> tuple[np.ndarray, Infos]:
+        rewards, info = self.remote.evaluate_batch(thetas)
+        return rewards, split_info(info, len(thetas)) if with_infos else []
+
+
+def make_evaluator(
+    venv: VecEnv,
+    batch_env: gym.Env | None,
+    backend: str = "local",
+    workers: int = 1,
+    seed: int | None = None,
+) -> RolloutEvaluator:
+    """The path for this env and backend: its batched path in-process, in the workers (sub-processes,
+    the wrapper's vector env or Ray actors), or plain stepping."""
+    wrapper = batch_env.unwrapped if batch_env is not None else None
+    if backend == "vector" and isinstance(wrapper, EpisodicWrapper):
+        wrapper.vectorization_mode, wrapper.num_workers = "async", workers
+    elif backend == "vector" and not workers_have_batch(venv):
+        raise ValueError('rollout_backend="vector" needs an env id or an episodic wrapper env')
+    if backend == "ray":
+        if batch_env is None:
+            raise ValueError('rollout_backend="ray" needs an env with a batched path (an id or a gym.Env)')
+        if isinstance(wrapper, EpisodicWrapper):
+            wrapper.job_runner = RayJobRunner(wrapper, workers, seed)
+        else:
+            spec = batch_env.spec
+            if spec is None:
+                raise ValueError('rollout_backend="ray" needs an env made by gym.make (its id and kwargs)')
+            return RayEvaluator(RayBatchEvaluator(importable_id(spec.id), spec.kwargs, workers, seed))
     if batch_env is not None:
         return BatchEnvEvaluator(batch_env)
     if workers_have_batch(venv):

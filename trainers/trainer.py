@@ -66,7 +66,14 @@ from trainers.arguments import (
     reject_strategy_kwarg,
 )
 from trainers.persistence import TrainerPersistence
-from trainers.rollouts import GymLike, RolloutEvaluator, env_id_of, make_evaluator, wrap_env
+from trainers.rollouts import (
+    GymLike,
+    RolloutEvaluator,
+    check_rollout_backend,
+    env_id_of,
+    make_evaluator,
+    wrap_env,
+)
 from trainers.save_util import FORMAT_NAME, FORMAT_VERSION, read_model_file
 
 __all__ = [
@@ -119,6 +126,10 @@ class EpisodicTrainer(TrainerPersistence):
         (``rollout/policy_mean_reward``): one extra rollout per update, not counted as a timestep.
     :param image_interval: for 2-D policies, log an image of samples, clusters and policy every this many
         updates when TensorBoard is on (0 disables).
+    :param rollout_backend: where a batch's rollouts run: ``"local"`` (this process), ``"vector"``
+        (``rollout_workers`` processes) or ``"ray"`` (``rollout_workers`` Ray actors, on a cluster after
+        ``ray.init(address=...)``); the numbers are the same on each (:mod:`trainers.rollouts`).
+    :param rollout_workers: workers of the ``vector`` and ``ray`` backends (default 2).
     :param strategy_params: passed to the strategy (``epsilon``, ``n_reuse``, ...).
     """
 
@@ -140,6 +151,8 @@ class EpisodicTrainer(TrainerPersistence):
         env_kwargs: Mapping[str, Any] | None = None,
         log_policy_mean: bool = True,
         image_interval: int = 10,
+        rollout_backend: str = "local",
+        rollout_workers: int | None = None,
         **strategy_params: Any,
     ) -> None:
         reject_sb3_policy_form(type(self).__name__, env)
@@ -153,7 +166,9 @@ class EpisodicTrainer(TrainerPersistence):
         self.tensorboard_log = None if tensorboard_log is None else str(tensorboard_log)
         self.log_policy_mean = bool(log_policy_mean)
         self.env_kwargs = dict(env_kwargs or {})
-
+        self.rollout_backend, self.rollout_workers = check_rollout_backend(
+            rollout_backend, rollout_workers, self.n_envs
+        )
         self.env: VecEnv | None = None
         #: The Gymnasium id of the env (saved in model files; ``None`` for an env object without a spec).
         self.env_id: str | None = None
@@ -204,7 +219,8 @@ class EpisodicTrainer(TrainerPersistence):
     # ------------------------------------------------------------------ environment
     def set_env(self, env: GymLike) -> None:
         """Attach ``env`` (id, ``gym.Env`` or ``VecEnv``); its action space must match the policy."""
-        venv, batch_env, n_envs = wrap_env(env, self.n_envs, self.env_kwargs)
+        backend, workers = self.rollout_backend, self.rollout_workers
+        venv, batch_env, n_envs = wrap_env(env, self.n_envs, self.env_kwargs, backend, workers)
         try:
             self._check_action_space(venv.action_space)
         except ValueError:
@@ -213,7 +229,7 @@ class EpisodicTrainer(TrainerPersistence):
         space = venv.action_space
         self.env, self._batch_env, self.n_envs = venv, batch_env, n_envs
         self.env_id = env_id_of(env, venv)
-        self._rollouts = make_evaluator(venv, batch_env)
+        self._rollouts = make_evaluator(venv, batch_env, backend, workers, self.seed)
         self.action_space, self.observation_space = space, venv.observation_space
         self._env_ready = False
         if self.seed is not None:

@@ -74,6 +74,8 @@ class JobOptions:
     progress_bar: bool = False
     save_model: bool = False  # save model.zip into the run's TensorBoard folder
     tb_log_interval: int = TB_LOG_INTERVAL
+    rollout_backend: str = "local"  # where a batch's rollouts run (the trainer's rollout_backend)
+    rollout_workers: int | None = None
 
 
 def warm_up() -> None:
@@ -188,7 +190,13 @@ def make_trainer(config: Mapping[str, Any], strategy: str, seed: int, **settings
 
 def _train_episodic(job: _Job) -> RunResult:
     config, strategy, seed, tb_dir, params, options = job.fields()
-    settings = {"tensorboard_log": tb_dir, "verbose": options.verbose, "n_envs": options.n_envs}
+    settings = {
+        "tensorboard_log": tb_dir,
+        "verbose": options.verbose,
+        "n_envs": options.n_envs,
+        "rollout_backend": options.rollout_backend,
+        "rollout_workers": options.rollout_workers,
+    }
     model = make_trainer(config, strategy, seed, **settings, **params)
     trace = _trace_callback(config["n_rollouts"], first_dump=True)
     curve: list[tuple[int, float, int, float]] = []
@@ -244,6 +252,9 @@ def _train_sb3(job: _Job) -> RunResult:
     """An SB3 agent on the same env and budget; update 0 is the shared initial policy mean's reward."""
     config, strategy, seed, tb_dir, params, options = job.fields()
     from trainers.experiments.baselines import train_agent
+
+    if options.rollout_backend != "local":
+        raise ValueError(f"rollout_backend={options.rollout_backend!r}: {strategy} trains in this process")
 
     n_rollouts = config["n_rollouts"]
     total = options.total_timesteps or n_rollouts * config["updates"]

@@ -150,7 +150,8 @@ def _replay_gym(
             raise ValueError(
                 f"replay cannot show {env_id}: it is neither a dreps-gym task nor a wrapped Gymnasium env"
             )
-        model = EpisodicTrainer.load(model_path, env=env)  # puts the saved observation normaliser back
+        # with the env, load puts the saved observation normaliser back; the rollouts stay here
+        model = EpisodicTrainer.load(model_path, env=env, rollout_backend="local")
         wrapper.update_normalizer = False
         size, seed = what.size or GYM_SIZE, what.seed
         episodes = [
@@ -353,9 +354,7 @@ def _inset(
     _shade(inset, env, lo, hi)
     _draw_policy(inset, mean, cov, thetas, info)
     inset.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect="equal", xticks=[], yticks=[])
-    inset.text(
-        0.5, 0.03, f"zoom: ±{half:.2g}", transform=inset.transAxes, ha="center", color="w", fontsize=7
-    )
+    inset.text(0.5, 0.03, f"zoom: ±{half:.2g}", transform=inset.transAxes, ha="center", color="w", fontsize=7)
     ax.indicate_inset_zoom(inset, edgecolor="white")
 
 
