@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
+from envs.recording import record_episode
 from trainers.cli import main
 from trainers.experiments.replay import replay
 from trainers.trainer import EpisodicTrainer
@@ -74,3 +76,70 @@ def test_replay_refuses_bad_requests(tmp_path: Path, capsys: pytest.CaptureFixtu
         replay(model, n_samples=-1)
     assert main(["replay", str(model), "--size", "big"]) == 2
     assert "--size" in capsys.readouterr().err
+
+
+def test_a_model_written_by_train_replays(tmp_path: Path) -> None:
+    """``train`` saves the worker form of the id (``dreps_gym:dreps_gym/...``): replay compares ids as
+    Gymnasium registered them, so the backend option and the GIF apply."""
+    from trainers.rollouts import importable_id
+
+    model = _saved_model(tmp_path, importable_id("dreps_gym/WamBottles-v0"), "bottles", backend="kinematic")
+    result = replay(
+        model, backend="pybullet", out=tmp_path / "b.gif", n_frames=3, size=(32, 24), verbose=False
+    )
+    assert result["env_id"] == "dreps_gym/WamBottles-v0" and result["frames"] == 3
+
+
+def _wrapped_model(tmp_path: Path, env_id: str, learn: int) -> Path:
+    from trainers.rollouts import importable_id
+
+    model = EpisodicTrainer(
+        importable_id("dreps_gym/Episodic-v0"),
+        strategy="dreps",
+        n_rollouts=10,
+        seed=0,
+        init_std=0.5,
+        env_kwargs={"env_id": env_id, "policy": "linear"},
+    )
+    model.learn(learn)
+    path = tmp_path / "model.zip"
+    model.save(path)
+    model.env.close()
+    return path
+
+
+def test_a_wrapped_mujoco_model_replays_as_a_film(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    model = _wrapped_model(tmp_path, "InvertedPendulum-v5", learn=20)
+    gif = tmp_path / "ip.gif"
+    result = replay(model, out=gif, n_frames=5, size=(48, 48), n_episodes=3, n_samples=1)
+    assert _distinct_frames(gif) >= 2 and result["frames"] == 5
+    episodes = result["episodes"]
+    assert len(episodes) == 3 and all(e["length"] >= 1 for e in episodes)
+    assert result["mean"]["reward"] == pytest.approx(np.mean([e["return"] for e in episodes]))
+    assert result["mean"]["length"] == episodes[0]["length"]
+    printed = capsys.readouterr().out
+    assert "policy mean over 3 episodes (seeds 0..): return" in printed and "±" in printed
+    # the film's episode is the one training would see for seed 0, with the saved normaliser
+    import gymnasium as gym
+
+    env = gym.make("dreps_gym/Episodic-v0", env_id="InvertedPendulum-v5")
+    loaded = EpisodicTrainer.load(model, env=env)
+    again = record_episode(env.unwrapped, loaded.policy.mean, 0, render=False)
+    assert again.episode_return == episodes[0]["return"]
+    env.close()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("imageio_ffmpeg") is None, reason="needs the video extra")
+def test_replay_writes_an_mp4(tmp_path: Path) -> None:
+    model = _wrapped_model(tmp_path, "MountainCarContinuous-v0", learn=10)
+    mp4 = tmp_path / "mc.mp4"
+    replay(model, out=mp4, n_frames=6, size=(61, 41), verbose=False)
+    assert mp4.stat().st_size > 500 and mp4.read_bytes()[4:8] == b"ftyp"
+
+
+def test_replay_of_a_wrapped_env_refuses_a_png(tmp_path: Path) -> None:
+    model = _wrapped_model(tmp_path, "MountainCarContinuous-v0", learn=10)
+    with pytest.raises(ValueError, match=r"out must end in \.gif or \.mp4"):
+        replay(model, out=tmp_path / "x.png")
+    with pytest.raises(ValueError, match="n_episodes"):
+        replay(_saved_model(tmp_path, "dreps_gym/Multimodal2D-v0", "mm"), n_episodes=2)
