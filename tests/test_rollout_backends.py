@@ -40,7 +40,7 @@ def _two_updates(backend: str, env_id: str = "dreps_gym/Pendulum-linear-v0", **k
     )
     try:
         model.learn(20, callback=Rewards())
-        env = model._batch_env.unwrapped
+        env = model._batch_env.unwrapped if model._batch_env is not None else None  # None: sub-processes
         normalizer = env.get_normalizer_state() if hasattr(env, "get_normalizer_state") else {}
         return {
             "rewards": np.concatenate(rewards),
