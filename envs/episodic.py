@@ -147,9 +147,19 @@ class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
         """True once :meth:`close` has been called."""
         return getattr(self, "_closed", False)
 
+    def attach(self, resource: Any) -> None:
+        """Close ``resource`` (anything with ``close()``) when this env closes: workers that evaluate its
+        batches elsewhere (Ray actors) live exactly as long as the env they serve."""
+        if not hasattr(self, "_attached"):
+            self._attached: list[Any] = []
+        self._attached.append(resource)
+
     def close(self) -> None:
         """Free what the env holds; afterwards every use raises (see the class docstring)."""
         self._closed = True
+        for resource in getattr(self, "_attached", ()):
+            resource.close()
+        self._attached = []
         super().close()
 
     # ------------------------------------------------------------------ rendering support

@@ -342,9 +342,6 @@ class EpisodicWrapper(EpisodicEnv):
         )
 
     def close(self) -> None:
-        runner, self.job_runner = self.job_runner, None
-        if runner is not None and callable(getattr(runner, "close", None)):
-            runner.close()
         if self._vector_env is not None:
             self._vector_env.close()
             self._vector_env = None

@@ -235,11 +235,14 @@ def make_evaluator(
             raise ValueError('rollout_backend="ray" needs an env with a batched path (an id or a gym.Env)')
         if isinstance(wrapper, EpisodicWrapper):
             wrapper.job_runner = RayJobRunner(wrapper, workers, seed)
+            wrapper.attach(wrapper.job_runner)  # the actors end with the env (env.close())
         else:
             spec = batch_env.spec
             if spec is None:
                 raise ValueError('rollout_backend="ray" needs an env made by gym.make (its id and kwargs)')
-            return RayEvaluator(RayBatchEvaluator(importable_id(spec.id), spec.kwargs, workers, seed))
+            remote = RayBatchEvaluator(importable_id(spec.id), spec.kwargs, workers, seed)
+            wrapper.attach(remote)
+            return RayEvaluator(remote)
     if batch_env is not None:
         return BatchEnvEvaluator(batch_env)
     if workers_have_batch(venv):
