@@ -1,0 +1,116 @@
+"""Episodes per second of one ``learn()`` on each rollout backend: local, vector (processes) and ray (actors).
+
+DREPS trains a linear policy on Hopper-v5 with the table's defaults (``configs/hyperparams/gym.yml``: N =
+16 θ per update, init_std 0.1) for ``--updates`` updates on each backend with the same seed; the workers
+are started before the clock starts (Ray's start-up and each actor's env are a one-off cost of a run).
+The rate is episodes (and env steps) of the timed ``learn`` per wall second, best of ``--repeats``
+alternating rounds; the final policy means must be equal on every backend (same seed, same numbers).
+
+    nice -n 10 flock /work/locks/heavy.lock python benchmarks/bench_rollouts.py --workers 2
+
+On a cluster the same code runs with ``ray.init(address=...)`` (or ``RAY_ADDRESS``) before it: the actors
+are placed one per CPU anywhere in the cluster, so the rate grows with the actors until one update's N + 1
+episodes no longer fill them (then raise N, or give each actor more than one episode per θ).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+BACKENDS = ("local", "vector", "ray")
+
+
+def one_run(env_id: str, backend: str, workers: int, updates: int, seed: int) -> dict[str, Any]:
+    """Train ``updates`` updates on ``backend``; the rate of the timed part and the final policy mean."""
+    from trainers.experiments.zoo import zoo_config
+    from trainers.trainer import EpisodicTrainer
+
+    config, _ = zoo_config(env_id, "dreps")
+    steps = [0]
+
+    model = EpisodicTrainer(
+        config["env"]["id"],
+        strategy="dreps",
+        n_rollouts=config["n_rollouts"],
+        init_std=config["init_std"],
+        seed=seed,
+        env_kwargs=config["env"]["kwargs"],
+        rollout_backend=backend,
+        rollout_workers=workers,
+        **config["strategies"]["dreps"],
+    )
+    try:
+        model.policy_mean_reward()  # starts the workers (and their envs) outside the timing
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        class Steps(BaseCallback):
+            def _on_step(self) -> bool:
+                steps[0] += int(self.locals["infos"][0]["env_steps"])
+                return True
+
+        started = time.perf_counter()
+        model.learn(updates * config["n_rollouts"], callback=Steps())
+        seconds = time.perf_counter() - started
+    finally:
+        model.env.close()
+    episodes = model.num_timesteps + model.n_updates  # the policy mean rides along with every batch
+    return {
+        "backend": backend,
+        "seconds": seconds,
+        "episodes_per_s": episodes / seconds,
+        "steps_per_s": steps[0] / seconds,
+        "mean": model.strategy.mean.copy(),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--env", default="Hopper-v5")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--updates", type=int, default=30)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--backends", nargs="+", default=list(BACKENDS), choices=BACKENDS)
+    args = parser.parse_args()
+    import ray
+
+    ray.init(num_cpus=args.workers, include_dashboard=False, log_to_driver=False)
+    best: dict[str, dict[str, Any]] = {}
+    for _ in range(args.repeats):
+        for backend in args.backends:
+            run = one_run(args.env, backend, args.workers, args.updates, args.seed)
+            if backend not in best or run["seconds"] < best[backend]["seconds"]:
+                best[backend] = run
+    reference = best[args.backends[0]]
+    print(
+        f"{args.env}, DREPS with the table's defaults, {args.updates} updates, seed {args.seed}, "
+        f"{args.workers} workers, best of {args.repeats} (load average {os.getloadavg()[0]:.1f} on "
+        f"{os.cpu_count()} cores)"
+    )
+    print("| backend | episodes/s | env steps/s | speed-up | same final policy mean |")
+    print("|---|---|---|---|---|")
+    for backend, run in best.items():
+        same = bool(np.array_equal(run["mean"], reference["mean"]))
+        print(
+            f"| {backend} | {run['episodes_per_s']:.1f} | {run['steps_per_s']:,.0f} | "
+            f"{run['seconds'] and reference['seconds'] / run['seconds']:.2f}x | {same} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
