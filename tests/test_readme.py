@@ -4,7 +4,7 @@ budgets, the way pycma and COCO execute their docstring examples.
 A block preceded by ``<!-- readme-test: skip (reason) -->`` is left out; everything else runs, new blocks
 included. Shrinking: Python blocks get ``total_timesteps`` of one batch and loops of two turns; commands get
 ``--quick --seeds 1 --jobs 1`` (compare), ``--total-timesteps 1`` (train: one batch), and a compare naming no
-strategy runs REPS and DREPS only. Everything runs in one temporary folder, in README order, as a user
+strategy runs REPS and DREPS only; ``replay`` films get 5 frames of 40x30. Everything runs in one temporary folder, in README order, as a user
 following it would (so a ``plot`` of an earlier ``compare`` folder works).
 """
 
@@ -77,6 +77,8 @@ def shrink_command(args: list[str]) -> list[str]:
             args += TWO_STRATEGIES
     if args[:1] == ["train"]:
         args = [*_drop_option(args, "--total-timesteps"), "--total-timesteps", "1"]
+    if args[:1] == ["replay"]:
+        args = [*_drop_option(_drop_option(args, "--frames"), "--size"), "--frames", "5", "--size", "40x30"]
     return args
 
 

@@ -21,7 +21,7 @@ from typing import Any
 
 #: Sub-commands defined in their own modules: (name, module with add_arguments/run, one-line help).
 COMMANDS: tuple[tuple[str, str, str], ...] = (
-    ("replay", "trainers.experiments.replay", "run a saved model, print its result, write a GIF/PNG"),
+    ("replay", "trainers.experiments.replay", "run a saved model, print its result, write a GIF/MP4/PNG"),
     ("bench", "trainers.experiments.bench.command", "fixed-target benchmark: ERT, runtime ECDFs, COCO/BBOB"),
 )
 
@@ -35,7 +35,7 @@ Commands:
                    logs, curves.csv, curves.png (median + IQR), summary.md (successes, rewards, time)
   plot RUN_DIR     re-draw the curves of finished compare folders (no re-run)
   validate CONFIG  check a config and print what it would run
-  replay MODEL     run a saved policy: print reward and info, write a GIF of the motion (PNG in 2-D)
+  replay MODEL     run a saved policy: print reward and info, film it (GIF/MP4; PNG in 2-D)
   bench CONFIG     fixed-target benchmark: ERT and runtime ECDFs per target, COCO/BBOB
 
 Strategies: {strategies} (case-insensitive).
