@@ -4,8 +4,9 @@ budgets, the way pycma and COCO execute their docstring examples.
 A block preceded by ``<!-- readme-test: skip (reason) -->`` is left out; everything else runs, new blocks
 included. Shrinking: Python blocks get ``total_timesteps`` of one batch and loops of two turns; commands get
 ``--quick --seeds 1 --jobs 1`` (compare), ``--total-timesteps 1`` (train: one batch), and a compare naming no
-strategy runs REPS and DREPS only; ``replay`` films get 5 frames of 40x30. Everything runs in one temporary folder, in README order, as a user
-following it would (so a ``plot`` of an earlier ``compare`` folder works).
+strategy runs REPS and DREPS only; ``replay`` films get 5 frames of 40x30. Everything runs in one
+temporary folder, in README order, as a user following it would (so a ``plot`` of an earlier ``compare``
+folder works).
 """
 
 from __future__ import annotations

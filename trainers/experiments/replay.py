@@ -52,7 +52,7 @@ def replay(
     backend: str | None = None,
     out: str | Path | None = None,
     seed: int = 0,
-    fps: int = DEFAULT_FPS,
+    fps: int | None = None,
     env_id: str | None = None,
     n_frames: int | None = None,
     size: tuple[int, int] | None = None,
@@ -67,7 +67,8 @@ def replay(
         for the 2-D task; default ``<model>_replay.gif`` / ``.png`` beside the model file.
     :param env_id: the task's id, when it cannot be told from the model file.
     :param n_frames, size, fps: the animation's frame count (WAM: 40; Gymnasium: every step), ``(width,
-        height)`` (WAM: 160x120; Gymnasium: fit into 320x320) and frame rate.
+        height)`` (WAM: 160x120; Gymnasium: fit into 320x320) and frame rate (WAM: 10; Gymnasium: the env's
+        ``render_fps``, slowed by the thinning so the film runs in real time, at most 50).
     :param n_episodes: Gymnasium envs: episodes of the policy mean (seeds ``seed``, ``seed + 1``, ...); the
         first one is filmed.
     :returns: ``{"env_id", "env_kwargs", "mean": {reward and info}, "samples": [...], "out", "frames"}``
@@ -78,7 +79,8 @@ def replay(
 
     n_samples = checks.integer("n_samples", n_samples, 0, 10_000)
     seed = checks.integer("seed", seed, 0)
-    fps = checks.integer("fps", fps, 1, 100)
+    if fps is not None:
+        fps = checks.integer("fps", fps, 1, 100)
     n_episodes = checks.integer("n_episodes", n_episodes, 1, 10_000)
     if n_frames is not None:
         n_frames = checks.integer("n_frames", n_frames, 2, 10_000)
@@ -104,7 +106,7 @@ class _Request:
     path: Path
     n_samples: int
     seed: int
-    fps: int
+    fps: int | None
     n_frames: int | None
     size: tuple[int, int] | None
     n_episodes: int
@@ -122,7 +124,7 @@ def _replay_task(model: Any, env_id: str, kwargs: dict[str, Any], what: _Request
             frames = env.render_trajectory(
                 model.policy.mean, n_frames=what.n_frames or DEFAULT_FRAMES, width=width, height=height
             )
-            write_video(what.path, frames, what.fps)
+            write_video(what.path, frames, what.fps or DEFAULT_FPS)
             result["frames"] = len(frames)
         else:
             write_png(what.path, _policy_picture(model, env, what.seed))
@@ -159,7 +161,9 @@ def _replay_gym(
             for k in range(what.n_episodes)
         ]
         frames = fit_frames(pick_frames(episodes[0].frames, what.n_frames or GYM_MAX_FRAMES), size)
-        write_video(what.path, frames, what.fps)
+        write_video(
+            what.path, frames, what.fps or _real_time_fps(wrapper, len(episodes[0].frames), len(frames))
+        )
         returns = np.array([e.episode_return for e in episodes])
         mean_row: dict[str, Any] = {"reward": float(returns.mean()), "length": episodes[0].length}
         if what.n_episodes > 1:
@@ -182,6 +186,12 @@ def _replay_gym(
         "seed": seed,
         "frames": len(frames),
     }
+
+
+def _real_time_fps(wrapper: Any, recorded: int, kept: int) -> int:
+    """The env's ``render_fps`` divided by the thinning, within 1..50 (browsers slow GIFs beyond 50)."""
+    native = float((wrapper.inner.metadata or {}).get("render_fps") or DEFAULT_FPS)
+    return int(min(50, max(1, round(native * kept / max(recorded, 1)))))
 
 
 def _evaluate_rows(
@@ -381,7 +391,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "default beside the model",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the samples and the first episode")
-    parser.add_argument("--fps", type=int, default=DEFAULT_FPS, help="frames per second of the film")
+    parser.add_argument(
+        "--fps",
+        type=int,
+        help=f"frames per second (WAM tasks: {DEFAULT_FPS}; Gymnasium envs: real time, at most 50)",
+    )
     parser.add_argument(
         "--frames",
         type=int,

@@ -152,7 +152,8 @@ def fallback_row(env_id: str, seed: int = 0) -> dict[str, Any]:
     env = gym.make(env_id)
     try:
         act, obs_space = env.action_space, env.observation_space
-        if not isinstance(act, spaces.Box) or not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
+        flat = isinstance(obs_space, spaces.Box) and len(obs_space.shape) == 1
+        if not isinstance(act, spaces.Box) or not flat:
             raise ValueError(
                 f"--env: {env_id} needs a Box action space and a flat Box observation, got {act} and "
                 f"{obs_space}"
