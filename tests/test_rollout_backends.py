@@ -133,3 +133,20 @@ def test_a_model_file_keeps_its_backend(tmp_path) -> None:
     loaded = EpisodicTrainer.load(tmp_path / "m.zip")
     assert (loaded.rollout_backend, loaded.rollout_workers) == ("vector", 3)
     assert EpisodicTrainer.load(tmp_path / "m.zip", rollout_backend="local").rollout_backend == "local"
+
+
+def test_more_workers_than_the_cluster_has_cpus_is_refused(ray_cluster) -> None:
+    with pytest.raises(ValueError, match="rollout_workers=64 but the Ray cluster has 2 CPUs"):
+        _actors(64)
+
+
+def test_an_actor_that_cannot_start_is_a_clear_error(ray_cluster, monkeypatch) -> None:
+    import trainers.remote as remote
+
+    monkeypatch.setattr(remote, "START_TIMEOUT", 3.0)
+    holders = _actors(2)  # both CPUs taken
+    try:
+        with pytest.raises(RuntimeError, match="did not start within 3 s: no free CPU"):
+            _actors(1)
+    finally:
+        holders.close()

@@ -39,6 +39,8 @@ from envs.wrappers import Job, RolloutResult, RolloutWorker
 RAY_HINT = 'rollout_backend="ray" needs Ray: pip install "dreps-gym[ray]"'
 #: Chunks per actor and batch: more chunks balance uneven episode lengths, fewer save round trips.
 CHUNKS_PER_ACTOR = 4
+#: Seconds an actor may take to start and make its env; longer means the cluster has no CPU for it.
+START_TIMEOUT = 120.0
 
 
 class _EnvActor:
@@ -94,15 +96,30 @@ class RayActors:
                 address=address, num_cpus=None if address else n_workers, include_dashboard=False,
                 log_to_driver=False,
             )  # fmt: skip
+        cpus = self.ray.cluster_resources().get("CPU", 0)
+        if cpus < n_workers:
+            raise ValueError(f"rollout_workers={n_workers} but the Ray cluster has {cpus:g} CPUs")
         self._actor_class = self.ray.remote(num_cpus=1, max_restarts=0)(_EnvActor)
         self._args = (env_id, dict(env_kwargs), seed)
         self._setup = setup
+        self.actors: list[Any] = []
         self.actors = [self._start() for _ in range(n_workers)]
 
     def _start(self) -> Any:
+        """A new actor, ready (its env made): a clear error instead of waiting forever for a CPU."""
+        from ray.exceptions import GetTimeoutError
+
         actor = self._actor_class.remote(*self._args)
-        if self._setup is not None:
-            self.ray.get(self._setup(actor))
+        ready = self._setup(actor) if self._setup is not None else actor.pid.remote()
+        try:
+            self.ray.get(ready, timeout=START_TIMEOUT)
+        except GetTimeoutError:
+            self.ray.kill(actor)
+            raise RuntimeError(
+                f"a Ray rollout actor did not start within {START_TIMEOUT:g} s: no free CPU for it in the "
+                f"cluster ({self.ray.available_resources().get('CPU', 0):g} free, {len(self.actors)} actors "
+                "of this run started); close other trainers' envs or lower rollout_workers"
+            ) from None
         return actor
 
     def map(self, method: str, chunks: Sequence[Any]) -> list[Any]:
