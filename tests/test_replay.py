@@ -143,3 +143,32 @@ def test_replay_of_a_wrapped_env_refuses_a_png(tmp_path: Path) -> None:
         replay(model, out=tmp_path / "x.png")
     with pytest.raises(ValueError, match="n_episodes"):
         replay(_saved_model(tmp_path, "dreps_gym/Multimodal2D-v0", "mm"), n_episodes=2)
+
+
+def test_the_2d_picture_shows_the_task_at_its_scale_and_zooms_onto_a_small_policy(monkeypatch) -> None:
+    """A converged policy (std 1e-6) must not shrink the frame to 1e-6: the optima stay in view and an
+    inset shows the policy."""
+    import gymnasium as gym
+
+    import trainers.experiments.replay as replay_module
+
+    env = gym.make("dreps_gym/Multimodal2D-v0").unwrapped
+    seen: dict[str, object] = {}
+    original = replay_module._shade
+
+    def shade(ax, env_, lo, hi):
+        seen.setdefault("frames", []).append((np.array(lo), np.array(hi)))
+        return original(ax, env_, lo, hi)
+
+    monkeypatch.setattr(replay_module, "_shade", shade)
+    mean, cov = env.psi[0].copy(), np.eye(2) * 1e-12
+    thetas = mean + 1e-6 * np.random.default_rng(0).standard_normal((10, 2))
+    image = replay_module.draw_landscape_2d(env, mean, cov, thetas, {}, "converged")
+    (lo, hi), (inset_lo, inset_hi) = seen["frames"]
+    assert np.all(lo < env.psi.min(axis=0) - 0.9) and np.all(hi > env.psi.max(axis=0) + 0.9)
+    assert np.all(inset_hi - inset_lo < 1e-4) and np.all(inset_lo < mean) and np.all(mean < inset_hi)
+    assert image.ndim == 3 and image.shape[2] == 3
+    seen.clear()
+    replay_module.draw_landscape_2d(env, np.zeros(2), np.eye(2), thetas, {}, "wide")
+    assert len(seen["frames"]) == 1  # no inset for a policy one can see
+    env.close()
