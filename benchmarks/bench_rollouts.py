@@ -6,7 +6,8 @@ are started before the clock starts (Ray's start-up and each actor's env are a o
 The rate is episodes (and env steps) of the timed ``learn`` per wall second, best of ``--repeats``
 alternating rounds; the final policy means must be equal on every backend (same seed, same numbers).
 
-    nice -n 10 flock /work/locks/heavy.lock python benchmarks/bench_rollouts.py --workers 2
+    nice -n 10 flock /work/locks/heavy.lock python benchmarks/bench_rollouts.py --workers 2 \
+        --out docs/results/gym/rollout_backends.md
 
 On a cluster the same code runs with ``ray.init(address=...)`` (or ``RAY_ADDRESS``) before it: the actors
 are placed one per CPU anywhere in the cluster, so the rate grows with the actors until one update's N + 1
@@ -86,6 +87,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--backends", nargs="+", default=list(BACKENDS), choices=BACKENDS)
+    parser.add_argument("--out", type=Path, help="also write the table (a Markdown fragment) here")
     args = parser.parse_args()
     import ray
 
@@ -97,19 +99,25 @@ def main() -> None:
             if backend not in best or run["seconds"] < best[backend]["seconds"]:
                 best[backend] = run
     reference = best[args.backends[0]]
-    print(
+    lines = [
         f"{args.env}, DREPS with the table's defaults, {args.updates} updates, seed {args.seed}, "
-        f"{args.workers} workers, best of {args.repeats} (load average {os.getloadavg()[0]:.1f} on "
-        f"{os.cpu_count()} cores)"
-    )
-    print("| backend | episodes/s | env steps/s | speed-up | same final policy mean |")
-    print("|---|---|---|---|---|")
+        f"{args.workers} workers, best of {args.repeats} rounds (load average {os.getloadavg()[0]:.1f} on "
+        f"{os.cpu_count()} cores at the end, the shared lock held):",
+        "",
+        "| backend | episodes/s | env steps/s | speed-up over local | same final policy mean as local |",
+        "|---|---|---|---|---|",
+    ]
     for backend, run in best.items():
-        same = bool(np.array_equal(run["mean"], reference["mean"]))
-        print(
+        same = "yes" if np.array_equal(run["mean"], reference["mean"]) else "NO"
+        lines.append(
             f"| {backend} | {run['episodes_per_s']:.1f} | {run['steps_per_s']:,.0f} | "
-            f"{run['seconds'] and reference['seconds'] / run['seconds']:.2f}x | {same} |"
+            f"{reference['seconds'] / run['seconds']:.2f}× | {same} |"
         )
+    text = "\n".join([*lines, ""])
+    print(text)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text, encoding="utf-8")
 
 
 if __name__ == "__main__":
