@@ -5,6 +5,9 @@ DREPS trains a linear policy on Hopper-v5 with the table's defaults (``configs/h
 are started before the clock starts (Ray's start-up and each actor's env are a one-off cost of a run).
 The rate is episodes (and env steps) of the timed ``learn`` per wall second, best of ``--repeats``
 alternating rounds; the final policy means must be equal on every backend (same seed, same numbers).
+Early Hopper episodes end after a few dozen steps (the hopper falls), so a batch is little work next to
+the update and the round trips; ``--warm-up U`` first trains U updates in-process and times updates
+U + 1 .. U + ``--updates`` from that saved model on each backend, where episodes are longer.
 
     nice -n 10 flock /work/locks/heavy.lock python benchmarks/bench_rollouts.py --workers 2 \
         --out docs/results/gym/rollout_backends.md
@@ -19,6 +22,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -34,25 +38,42 @@ import numpy as np  # noqa: E402
 BACKENDS = ("local", "vector", "ray")
 
 
-def one_run(env_id: str, backend: str, workers: int, updates: int, seed: int) -> dict[str, Any]:
-    """Train ``updates`` updates on ``backend``; the rate of the timed part and the final policy mean."""
+def make_model(env_id: str, backend: str, workers: int, seed: int, start: Path | None) -> Any:
+    """A DREPS trainer with the table's defaults, fresh or continuing the model file ``start``."""
     from trainers.experiments.zoo import zoo_config
     from trainers.trainer import EpisodicTrainer
 
     config, _ = zoo_config(env_id, "dreps")
-    steps = [0]
-
-    model = EpisodicTrainer(
+    where = {"rollout_backend": backend, "rollout_workers": workers}
+    if start is not None:
+        return EpisodicTrainer.load(start, env=config["env"]["id"], **where)
+    return EpisodicTrainer(
         config["env"]["id"],
         strategy="dreps",
         n_rollouts=config["n_rollouts"],
         init_std=config["init_std"],
         seed=seed,
         env_kwargs=config["env"]["kwargs"],
-        rollout_backend=backend,
-        rollout_workers=workers,
+        **where,
         **config["strategies"]["dreps"],
     )
+
+
+def warm_up(env_id: str, updates: int, seed: int, path: Path) -> None:
+    """Train ``updates`` updates in-process and save the model: the timed runs continue from it."""
+    model = make_model(env_id, "local", 1, seed, None)
+    model.learn(updates * model.n_rollouts)
+    model.save(path)
+    model.env.close()
+
+
+def one_run(
+    env_id: str, backend: str, workers: int, updates: int, seed: int, start: Path | None = None
+) -> dict[str, Any]:
+    """Train ``updates`` updates on ``backend``; the rate of the timed part and the final policy mean."""
+    model = make_model(env_id, backend, workers, seed, start)
+    steps = [0]
+    first = model.num_timesteps, model.n_updates
     try:
         model.policy_mean_reward()  # starts the workers (and their envs) outside the timing
         from stable_baselines3.common.callbacks import BaseCallback
@@ -63,11 +84,12 @@ def one_run(env_id: str, backend: str, workers: int, updates: int, seed: int) ->
                 return True
 
         started = time.perf_counter()
-        model.learn(updates * config["n_rollouts"], callback=Steps())
+        model.learn(updates * model.n_rollouts, callback=Steps(), reset_num_timesteps=start is None)
         seconds = time.perf_counter() - started
     finally:
         model.env.close()
-    episodes = model.num_timesteps + model.n_updates  # the policy mean rides along with every batch
+    # the policy mean rides along with every batch: one more episode per update
+    episodes = model.num_timesteps - first[0] + model.n_updates - first[1]
     return {
         "backend": backend,
         "seconds": seconds,
@@ -87,20 +109,33 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--backends", nargs="+", default=list(BACKENDS), choices=BACKENDS)
+    parser.add_argument(
+        "--warm-up",
+        type=int,
+        default=0,
+        metavar="U",
+        help="first train U updates in-process; the timed runs continue from there (longer episodes)",
+    )
     parser.add_argument("--out", type=Path, help="also write the table (a Markdown fragment) here")
     args = parser.parse_args()
     import ray
 
     ray.init(num_cpus=args.workers, include_dashboard=False, log_to_driver=False)
     best: dict[str, dict[str, Any]] = {}
+    start = None
+    if args.warm_up:
+        start = Path(tempfile.mkdtemp()) / "warm.zip"
+        warm_up(args.env, args.warm_up, args.seed, start)
     for _ in range(args.repeats):
         for backend in args.backends:
-            run = one_run(args.env, backend, args.workers, args.updates, args.seed)
+            run = one_run(args.env, backend, args.workers, args.updates, args.seed, start)
             if backend not in best or run["seconds"] < best[backend]["seconds"]:
                 best[backend] = run
     reference = best[args.backends[0]]
+    phase = f"updates {args.warm_up + 1}–{args.warm_up + args.updates}" if args.warm_up else "the first "
+    phase += "" if args.warm_up else f"{args.updates} updates"
     lines = [
-        f"{args.env}, DREPS with the table's defaults, {args.updates} updates, seed {args.seed}, "
+        f"{args.env}, DREPS with the table's defaults, {phase} of a run, seed {args.seed}, "
         f"{args.workers} workers, best of {args.repeats} rounds (load average {os.getloadavg()[0]:.1f} on "
         f"{os.cpu_count()} cores at the end, the shared lock held):",
         "",
