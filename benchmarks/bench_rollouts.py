@@ -116,6 +116,9 @@ def main() -> None:
         metavar="U",
         help="first train U updates in-process; the timed runs continue from there (longer episodes)",
     )
+    parser.add_argument(
+        "--warm-file", type=Path, help="keep the warmed-up model here (reused when it holds U updates)"
+    )
     parser.add_argument("--out", type=Path, help="also write the table (a Markdown fragment) here")
     args = parser.parse_args()
     import ray
@@ -124,8 +127,11 @@ def main() -> None:
     best: dict[str, dict[str, Any]] = {}
     start = None
     if args.warm_up:
-        start = Path(tempfile.mkdtemp()) / "warm.zip"
-        warm_up(args.env, args.warm_up, args.seed, start)
+        start = args.warm_file or Path(tempfile.mkdtemp()) / "warm.zip"
+        if not (
+            start.is_file() and make_model(args.env, "local", 1, args.seed, start).n_updates == args.warm_up
+        ):
+            warm_up(args.env, args.warm_up, args.seed, start)
     for _ in range(args.repeats):
         for backend in args.backends:
             run = one_run(args.env, backend, args.workers, args.updates, args.seed, start)
