@@ -42,8 +42,7 @@ from typing import Literal
 
 import numpy as np
 
-from dreps_gym.gaussian import Gaussian
-from dreps_gym.numerics import solve_lower
+from dreps_gym.gaussian import Gaussian, diagonal_from_moments
 
 Centre = Literal["new", "old"]
 CENTRES: tuple[Centre, ...] = ("new", "old")
@@ -54,6 +53,16 @@ RATES: tuple[Rate, ...] = ("one", "ess")
 def covariance_rate(n_eff: float, dim: int) -> float:
     """CMA-ES's rank-μ learning rate ``min(1, 2(n_eff − 2 + 1/n_eff)/((D + 2)² + n_eff))`` (≥ 0)."""
     return min(1.0, max(0.0, 2.0 * (n_eff - 2.0 + 1.0 / n_eff) / ((dim + 2.0) ** 2 + n_eff)))
+
+
+def diagonal_rate(n_eff: float, dim: int) -> float:
+    """sep-CMA-ES's rank-μ rate, diagonal covariance: ``min(1, (n_eff − 2 + 1/n_eff)/(D + 4√D + n_eff/2))``.
+
+    A diagonal model has D entries instead of D(D+1)/2, so the same samples support a rate about
+    (D + 2)/3 times the full model's (Ros & Hansen 2008; the form is pycma's ``cmu_sep``): at D = 84
+    and n_eff ≈ 20 it is ≈ 0.14 where the full rate is 0.005.
+    """
+    return min(1.0, max(0.0, (n_eff - 2.0 + 1.0 / n_eff) / (dim + 4.0 * np.sqrt(dim) + 0.5 * n_eff)))
 
 
 @dataclass(frozen=True)
@@ -76,6 +85,8 @@ class FitRule:
         relative and float-resolution floors of :meth:`Gaussian._from_moments`), so even degenerate
         weights (one sample carrying all the mass) give a positive definite policy.
         """
+        if policy.is_diagonal:
+            return self._fit_diagonal(thetas, weights, policy)
         floor = 1e-12 * float(np.trace(policy.cov)) / policy.dim
         if self == PAPER_FIT:  # the paper's WMLE
             return Gaussian._fit_arrays(thetas, weights, min_eig=floor, name="thetas")
@@ -86,6 +97,19 @@ class FitRule:
             rate = covariance_rate(1.0 / float(weights @ weights), policy.dim)
             cov = rate * cov + (1.0 - rate) * policy.cov
         return Gaussian._from_moments(mean, cov, floor, name="thetas")
+
+    def _fit_diagonal(self, thetas: np.ndarray, weights: np.ndarray, policy: Gaussian) -> Gaussian:
+        """:meth:`fit` for a diagonal policy: the weighted variances per coordinate, O(N·D), at
+        :func:`diagonal_rate` for ``rate="ess"``; the result is diagonal too."""
+        old_variances = policy.variances
+        floor = 1e-12 * float(old_variances.mean())
+        mean = weights @ thetas
+        centred = thetas - (policy.mean if self.centre == "old" else mean)
+        variances = weights @ (centred * centred)
+        if self.rate == "ess":
+            rate = diagonal_rate(1.0 / float(weights @ weights), policy.dim)
+            variances = rate * variances + (1.0 - rate) * old_variances
+        return diagonal_from_moments(mean, variances, floor, name="thetas")
 
 
 #: The paper's projection: WMLE about the new mean.
@@ -119,7 +143,7 @@ def advance_path(
     ``2 (c_σ/d_σ)(‖p‖/E‖N(0, I)‖ − 1)`` (twice the log step size: it scales a variance).
     """
     rate, damping = step_size_constants(n_eff, policy.dim)
-    white = solve_lower(policy.chol, mean_step) * np.sqrt(n_eff)
+    white = policy.whiten(mean_step) * np.sqrt(n_eff)
     path = (1.0 - rate) * path + np.sqrt(rate * (2.0 - rate)) * white
     return path, 2.0 * (rate / damping) * (float(np.linalg.norm(path)) / expected_norm(policy.dim) - 1.0)
 
@@ -136,8 +160,7 @@ def scale_within_bound(
     the caller has it (the guard computed it), sparing a factorisation per update.
     """
     base = new.kl(old) if kl is None else kl
-    white = solve_lower(old.chol, new.chol)
-    trace = float(np.sum(white * white))
+    trace = new.trace_ratio(old)
     for _ in range(60):
         factor = float(np.exp(log_factor))
         if base + 0.5 * ((factor - 1.0) * trace - old.dim * log_factor) <= bound:
@@ -147,6 +170,6 @@ def scale_within_bound(
         return new, 1.0, base
     if log_factor == 0.0:
         return new, 1.0, base
-    candidate = Gaussian._from_moments(new.mean, factor * new.cov, 0.0, name="the scaled covariance")
+    candidate = new.scaled(factor)
     kl = candidate.kl(old)
     return (candidate, factor, kl) if kl <= bound else (new, 1.0, base)

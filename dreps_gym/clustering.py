@@ -30,27 +30,31 @@ MIN_SHRINKAGE = 1e-3
 
 
 class ClusterGaussian(Gaussian):
-    """A Gaussian fitted to one cluster, remembering which samples it came from and their mean reward."""
+    """A Gaussian fitted to one cluster, remembering which samples it came from, their mean reward and
+    their effective number ``n_eff`` (of the member weights its mean was fitted with)."""
 
-    __slots__ = ("mean_reward", "members")
+    __slots__ = ("mean_reward", "members", "n_eff")
 
     def __init__(self, mean: np.ndarray, cov: np.ndarray, members: np.ndarray, mean_reward: float) -> None:
         super().__init__(mean, cov)
         self.members = members
         self.mean_reward = float(mean_reward)
+        self.n_eff = float(members.size)
 
 
 def transformed_value(values: np.ndarray, policy_cov: np.ndarray, rho: float) -> np.ndarray:
     """Eq. (4): ``ρ·sqrt(tr Σ)·(x − min x)/(max x − min x)``; zeros when x is constant.
 
-    The paper adds 1e-9 to the denominator to avoid a division by zero; testing the zero range instead
+    ``policy_cov`` is the policy's covariance matrix or, 1-D, its variances (a diagonal policy). The
+    paper adds 1e-9 to the denominator to avoid a division by zero; testing the zero range instead
     keeps ``f`` independent of the rewards' scale.
     """
     values, lowest, highest, _ = within_range(values)
     spread = highest - lowest
     if spread == 0.0:
         return np.zeros_like(values)
-    return (rho * float(np.sqrt(policy_cov.trace())) / spread) * (values - lowest)
+    trace = float(policy_cov.sum() if policy_cov.ndim == 1 else policy_cov.trace())
+    return (rho * float(np.sqrt(trace)) / spread) * (values - lowest)
 
 
 def low_reward_value(rewards: np.ndarray, tau: float) -> np.ndarray:
@@ -170,7 +174,9 @@ def _fit_cluster(
     mean_reward = mean_of(rewards[members])
     n_eff = 1.0 / float(member_weights @ member_weights)
     shrink = policy.dim / (n_eff + policy.dim) if shrinkage is None else max(shrinkage, MIN_SHRINKAGE)
-    if shrink == 1.0:  # the policy's own (frozen) covariance and factor: nothing to recompute
+    if policy.is_diagonal:
+        cluster = _diagonal_cluster(points, member_weights, mean, policy, shrink)
+    elif shrink == 1.0:  # the policy's own (frozen) covariance and factor: nothing to recompute
         cluster = ClusterGaussian._from_arrays(mean, policy.cov, policy.chol)
     else:
         centred = points - mean
@@ -182,8 +188,25 @@ def _fit_cluster(
         if chol is None:  # PD in exact arithmetic, not in floating point: members at extreme scales
             cov = floor_eigenvalues(cov)
         cluster = ClusterGaussian._from_arrays(mean, cov, chol)
-    cluster.members, cluster.mean_reward = members, mean_reward
+    cluster.members, cluster.mean_reward, cluster.n_eff = members, mean_reward, n_eff
     return cluster
+
+
+def _diagonal_cluster(
+    points: np.ndarray, weights: np.ndarray, mean: np.ndarray, policy: Gaussian, shrink: float
+) -> ClusterGaussian:
+    """A diagonal policy's cluster: its members' weighted variances shrunk toward the policy's, O(m·D).
+
+    At ``shrink == 1`` the cluster shares the policy's (frozen) variance array, which the dual's
+    curvature row recognises as the policy's own shape.
+    """
+    if shrink == 1.0:
+        return ClusterGaussian._from_variances(mean, policy.variances)
+    centred = points - mean
+    variances = (1.0 - shrink) * (weights @ (centred * centred)) + shrink * policy.variances
+    if not all_finite(variances):
+        raise ValueError("thetas: a cluster's covariance overflows float64")
+    return ClusterGaussian._from_variances(mean, np.maximum(variances, shrink * policy.variances))
 
 
 def select_clusters(
@@ -200,7 +223,7 @@ def select_clusters(
     """Cluster ``[θ − μ, f(values)]``; return up to ``n_max`` clusters with the largest mean f, best first."""
     if n_max == 0:
         return []
-    transformed = transformed_value(values, policy.cov, rho)
+    transformed = transformed_value(values, policy.variances if policy.is_diagonal else policy.cov, rho)
     features = np.column_stack([thetas - policy.mean, transformed])
     labels = kmeans(features, n_clusters)
     n_found = int(labels.max()) + 1

@@ -27,7 +27,7 @@ from scipy.optimize import minimize
 
 from dreps_gym.active_set import NON_FINITE, minimize_active_set
 from dreps_gym.adaptation import PAPER_FIT, FitRule
-from dreps_gym.gaussian import Gaussian, within_reach
+from dreps_gym.gaussian import Gaussian, blend, within_reach
 from dreps_gym.numerics import shifted_exp, softmax, solve_lower, symmetric_eigenvalues
 from dreps_gym.reps import normalise_rewards, solve_normalised_eta, weights_at_eta
 from dreps_gym.validation import (
@@ -113,10 +113,11 @@ def _build_dual(
     log_low: np.ndarray,
     log_high: np.ndarray,
     epsilon: float,
-    xi: float,
-    chi: float,
+    xi: float | np.ndarray,
+    chi: float | np.ndarray,
     curvature: np.ndarray | None = None,
 ) -> _Dual:
+    """The dual for these samples; ``xi``/``chi`` are one bound for every cluster or one per cluster."""
     n_low, n_high = log_low.shape[1], log_high.shape[1]
     if curvature is None:
         curvature = np.concatenate([[1.0 - CURVATURE_MARGIN], np.zeros(n_low + n_high)])
@@ -141,6 +142,24 @@ def _whitened_precision(policy: Gaussian, cluster: Gaussian) -> np.ndarray:
     return half.T @ half
 
 
+def _precision_extremes(policy: Gaussian, cluster: Gaussian) -> np.ndarray:
+    """The smallest and largest eigenvalue of the cluster's whitened precision ``A = Lᵀ Σ_i⁻¹ L``.
+
+    1 and 1 when the cluster shares the policy's covariance (a repulsor at ``low_shrinkage=1``); for
+    two diagonal Gaussians A is the diagonal of variance ratios, O(D).
+    """
+    if policy.is_diagonal:
+        shared = cluster.is_diagonal and cluster.variances is policy.variances
+    else:
+        shared = cluster.chol is policy.chol
+    if shared:
+        return np.ones(2)
+    if policy.is_diagonal and cluster.is_diagonal:
+        ratios = policy.variances / cluster.variances
+        return np.array([ratios.min(), ratios.max()])
+    return symmetric_eigenvalues(_whitened_precision(policy, cluster))[[0, -1]]
+
+
 def curvature_row(policy: Gaussian, low: Sequence[Gaussian], high: Sequence[Gaussian]) -> np.ndarray:
     """Row k of the linear constraint ``k·c ≥ 0`` that keeps π normalisable with margin κ.
 
@@ -157,13 +176,8 @@ def _curvature_entries(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ν and ω entries of :func:`curvature_row`; a cluster sharing the policy's factor has A_i = I."""
 
-    def extremes(cluster: Gaussian) -> np.ndarray:
-        if cluster.chol is policy.chol:
-            return np.ones(2)
-        return symmetric_eigenvalues(_whitened_precision(policy, cluster))[[0, -1]]
-
-    sharpest = np.array([extremes(g)[1] for g in low])
-    flattest = np.array([extremes(g)[0] for g in high])
+    sharpest = np.array([_precision_extremes(policy, g)[1] for g in low])
+    flattest = np.array([_precision_extremes(policy, g)[0] for g in high])
     return -(sharpest - CURVATURE_MARGIN), flattest - CURVATURE_MARGIN
 
 
@@ -333,7 +347,11 @@ def dreps_weights(
 
 
 def _batch_weights(
-    batch: _Batch, clusters: _Clusters, xi: float, chi: float, nu_floor: np.ndarray
+    batch: _Batch,
+    clusters: _Clusters,
+    xi: float | np.ndarray,
+    chi: float | np.ndarray,
+    nu_floor: np.ndarray,
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """:func:`dreps_weights` on a prepared batch (``nu_floor`` has one entry per repulsor)."""
     n_low, n_high = clusters.log_low.shape[1], clusters.log_high.shape[1]
@@ -474,10 +492,8 @@ def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple
     aimed a hair under its budget so that it stops on the safe side. The closed-form split is exact
     only in real arithmetic, so :func:`_land_under` checks the result with :meth:`Gaussian.kl`.
     """
-    whiten = old.chol
-    delta = solve_lower(whiten, new.mean - old.mean)
-    half = solve_lower(whiten, new.cov - old.cov)
-    betas = symmetric_eigenvalues(solve_lower(whiten, half.T), "the whitened covariance change")
+    delta = old.whiten(new.mean - old.mean)
+    betas = _whitened_changes(old, new)
     mean_kl_full = 0.5 * float(delta @ delta)
     mean_budget = MEAN_SHARE * bound
     mean_step = 1.0 if mean_kl_full <= mean_budget else float(np.sqrt(mean_budget / mean_kl_full))
@@ -502,6 +518,15 @@ def _interpolate_into_bound(old: Gaussian, new: Gaussian, bound: float) -> tuple
     return _land_under(old, new, mean_step, cov_step, bound)
 
 
+def _whitened_changes(old: Gaussian, new: Gaussian) -> np.ndarray:
+    """Eigenvalues β of ``B = L⁻¹(Σ' − Σ)L⁻ᵀ`` (the covariance change in the old policy's frame);
+    for two diagonal policies the variance ratios minus one, O(D)."""
+    if old.is_diagonal and new.is_diagonal:
+        return new.variances / old.variances - 1.0
+    half = solve_lower(old.chol, new.cov - old.cov)
+    return symmetric_eigenvalues(solve_lower(old.chol, half.T), "the whitened covariance change")
+
+
 def _land_under(
     old: Gaussian, new: Gaussian, mean_step: float, cov_step: float, bound: float
 ) -> tuple[Gaussian, float, float]:
@@ -513,9 +538,7 @@ def _land_under(
     (a mean move of one ulp already costs too much) the old policy itself (KL 0) is returned.
     """
     for _ in range(60):
-        mean = old.mean + mean_step * (new.mean - old.mean)
-        cov = old.cov + cov_step * (new.cov - old.cov)
-        candidate = Gaussian._from_arrays(mean, cov)
+        candidate = blend(old, new, mean_step, cov_step)
         kl = candidate.kl(old)
         if kl <= bound:
             return candidate, cov_step, kl
@@ -559,8 +582,15 @@ def update_policy(
     kl_tolerance: float = KL_TOLERANCE,
     max_backtracks: int = MAX_BACKTRACKS,
     fit_rule: FitRule = PAPER_FIT,
+    noise_margin: bool = False,
 ) -> tuple[Gaussian, dict[str, Any]]:
     """One REPS/DREPS policy update with the KL guard; returns ``(new policy, info)``.
+
+    ``noise_margin``: the clusters' KL bounds ξ and χ are raised, per cluster, by the KL that sampling
+    noise alone puts between the policy and a cluster fitted to ``n_eff`` of its samples,
+    ``D/(2 n_eff)`` (:func:`cluster_noise_margins`): without it a bound fixed in nats means less and less
+    as D grows (at D = 84 an attractor of 8 members is ≈ 5 nats from the policy before any reward is
+    seen, and KL(π ‖ g) ≤ χ = 1 pulls π to a cluster of noise).
 
     ``fit_rule`` projects the weighted samples onto the candidate policy (default: the paper's WMLE; see
     :mod:`dreps_gym.adaptation`); every rung below fits with it.
@@ -586,6 +616,8 @@ def update_policy(
     nu_floor = split_nu_min(nu_min, low, nu_split)
     batch = _prepare(thetas, rewards, policy, epsilon, log_sampling)
     clusters = _Clusters.of(batch, low, high)
+    xis: float | np.ndarray = xi + cluster_noise_margins(low, policy.dim) if noise_margin else xi
+    chis: float | np.ndarray = chi + cluster_noise_margins(high, policy.dim) if noise_margin else chi
     attempts: dict[tuple[float, bool, bool], _Attempt] = {}
 
     def attempt(scale: float, use_low: bool, use_high: bool) -> _Attempt:
@@ -594,7 +626,9 @@ def update_policy(
         if key not in attempts:
             floor = nu_floor * scale if use_low else nu_floor[:0]
             restricted = clusters.restricted(use_low, use_high)
-            weights, info = _batch_weights(batch, restricted, xi * scale, chi, floor)
+            low_bounds = xis * scale if use_low or np.ndim(xis) == 0 else xis[:0]
+            high_bounds = chis if use_high or np.ndim(chis) == 0 else chis[:0]
+            weights, info = _batch_weights(batch, restricted, low_bounds, high_bounds, floor)
             candidate = fit_rule.fit(thetas, weights, policy)
             attempts[key] = _Attempt(candidate, weights, info, candidate.kl(policy))
         return attempts[key]
@@ -614,6 +648,13 @@ def update_policy(
             break
     new_policy, step, kl = _interpolate_into_bound(policy, result.candidate, epsilon)
     return new_policy, _report(result, new_policy, kl, "interpolate", scale, step)
+
+
+def cluster_noise_margins(clusters: Sequence[Gaussian], dim: int) -> np.ndarray:
+    """``D/(2 n_eff)`` per cluster: the expected KL between a policy and the mean of ``n_eff`` of its own
+    samples (the squared whitened distance of such a mean is D/n_eff on average). Clusters without an
+    ``n_eff`` (a restart's memory repulsors) get 0."""
+    return np.array([0.5 * dim / getattr(g, "n_eff", np.inf) for g in clusters], dtype=np.float64)
 
 
 def _report(

@@ -1,15 +1,27 @@
-"""Full-covariance Gaussian policies: sampling, densities, closed-form KL and weighted ML fits.
+"""Gaussian policies: sampling, densities, closed-form KL and weighted ML fits.
 
 Every quantity REPS and DREPS need from a policy (log-densities of samples, KL between two policies,
 the WMLE update) lives here, computed from one cached Cholesky factor so that no caller ever inverts
 a covariance itself.
+
+A policy is either **full** (any positive definite covariance) or **diagonal** (:meth:`Gaussian.diagonal`:
+only the D variances are stored). A diagonal policy costs O(D) memory and O(N·D) per density, sample
+or KL, where a full one costs O(D²) memory and O(D³) per factorisation: at D = 300 that is the
+difference between microseconds and tens of milliseconds per update. Its dense ``cov`` and ``chol`` are
+built only when asked for (plotting, saving), never on the update path.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from dreps_gym.numerics import all_finite, cholesky_lower, solve_lower, symmetric_eigh
+from dreps_gym.numerics import (
+    all_finite,
+    cholesky_lower,
+    solve_lower,
+    symmetric_eigenvalues,
+    symmetric_eigh,
+)
 from dreps_gym.validation import as_matrix, as_vector, check_count, check_fraction, check_weights
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
@@ -25,7 +37,7 @@ RESOLUTION_FACTOR = 1e4
 class Gaussian:
     """N(mean, cov) over D parameters, validated and immutable in spirit (arrays are read-only copies)."""
 
-    __slots__ = ("_chol", "_log_det", "cov", "mean")
+    __slots__ = ("_chol", "_cov", "_log_det", "_var", "mean")
 
     def __init__(self, mean: np.ndarray, cov: np.ndarray) -> None:
         mean_arr = as_vector(mean, "mean")
@@ -33,6 +45,26 @@ class Gaussian:
         if np.abs(cov_arr - cov_arr.T).max() > 1e-8 * np.abs(cov_arr).max():
             raise ValueError("cov must be symmetric")
         self._assign(mean_arr, cov_arr)
+
+    @classmethod
+    def diagonal(cls, mean: np.ndarray, variances: np.ndarray) -> Gaussian:
+        """N(mean, diag(variances)), stored as its D variances (every variance finite and > 0)."""
+        mean_arr = as_vector(mean, "mean")
+        var_arr = as_vector(variances, "variances", mean_arr.size)
+        if not var_arr.min() > 0.0:
+            raise ValueError("variances must all be > 0")
+        return cls._from_variances(mean_arr, var_arr)
+
+    @classmethod
+    def _from_variances(cls, mean: np.ndarray, variances: np.ndarray) -> Gaussian:
+        """A diagonal Gaussian from float64 arrays the core computed itself (variances > 0, finite)."""
+        instance = cls.__new__(cls)
+        for arr in (mean, variances):
+            arr.setflags(write=False)
+        instance.mean, instance._var = mean, variances
+        instance._cov = instance._chol = None
+        instance._log_det = float(np.log(variances).sum())
+        return instance
 
     @classmethod
     def _from_arrays(cls, mean: np.ndarray, cov: np.ndarray, chol: np.ndarray | None = None) -> Gaussian:
@@ -54,7 +86,7 @@ class Gaussian:
                 raise ValueError("cov must be positive definite (its Cholesky factorisation failed)")
         for arr in (mean, cov, chol):
             arr.setflags(write=False)
-        self.mean, self.cov, self._chol = mean, cov, chol
+        self.mean, self._cov, self._chol, self._var = mean, cov, chol, None
         self._log_det = 2.0 * float(np.log(chol.diagonal()).sum())
 
     # ------------------------------------------------------------------ basic properties
@@ -63,9 +95,53 @@ class Gaussian:
         return int(self.mean.size)
 
     @property
+    def is_diagonal(self) -> bool:
+        """True for a policy stored as its variances (:meth:`diagonal`)."""
+        return self._var is not None
+
+    @property
+    def cov(self) -> np.ndarray:
+        """The covariance matrix (built on first use for a diagonal policy: O(D²) memory)."""
+        if self._cov is None:
+            cov = np.diag(self._var)
+            cov.setflags(write=False)
+            self._cov = cov
+        return self._cov
+
+    @property
     def chol(self) -> np.ndarray:
-        """Lower Cholesky factor L with cov = L Lᵀ."""
+        """Lower Cholesky factor L with cov = L Lᵀ (built on first use for a diagonal policy)."""
+        if self._chol is None:
+            chol = np.diag(np.sqrt(self._var))
+            chol.setflags(write=False)
+            self._chol = chol
         return self._chol
+
+    @property
+    def variances(self) -> np.ndarray:
+        """The diagonal of the covariance (O(D) for a diagonal policy)."""
+        return self._var if self._var is not None else self.cov.diagonal()
+
+    @property
+    def largest_std(self) -> float:
+        """The square root of the covariance's largest eigenvalue (O(D) for a diagonal policy)."""
+        if self._var is not None:
+            return float(np.sqrt(self._var.max()))
+        return float(np.sqrt(max(float(symmetric_eigenvalues(self.cov, "cov")[-1]), 0.0)))
+
+    def whiten(self, values: np.ndarray) -> np.ndarray:
+        """``L⁻¹ values`` for a vector ``(D,)`` or the columns of a ``(D, n)`` array."""
+        if self._var is not None:
+            scale = np.sqrt(self._var)
+            return values / (scale if values.ndim == 1 else scale[:, None])
+        return solve_lower(self._chol, values)
+
+    def trace_ratio(self, other: Gaussian) -> float:
+        """``tr(Σ_other⁻¹ Σ_self)``: the covariance part of KL(self ‖ other) before the log-determinants."""
+        if self._var is not None and other._var is not None:
+            return float((self._var / other._var).sum())
+        whitened_chol = solve_lower(other.chol, self.chol)
+        return float((whitened_chol * whitened_chol).sum())
 
     @property
     def log_det(self) -> float:
@@ -78,6 +154,8 @@ class Gaussian:
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """Draw ``n`` samples, shape ``(n, D)``."""
         noise = rng.standard_normal((check_count(n, "n"), self.dim))
+        if self._var is not None:
+            return self.mean + noise * np.sqrt(self._var)
         return self.mean + noise @ self._chol.T
 
     def mahalanobis_sq(self, X: np.ndarray) -> np.ndarray:
@@ -86,6 +164,8 @@ class Gaussian:
         if X.ndim != 2 or X.shape[1] != self.dim:
             raise ValueError(f"X must have shape (n, {self.dim}) or ({self.dim},), got {np.shape(X)}")
         centred = X - self.mean
+        if self._var is not None:
+            return (centred * centred / self._var).sum(axis=1)
         white = solve_lower(self._chol, centred.T)
         return (white * white).sum(axis=0)
 
@@ -103,9 +183,8 @@ class Gaussian:
         """KL(self ‖ other), in closed form."""
         if other.dim != self.dim:
             raise ValueError(f"other has dimension {other.dim}, expected {self.dim}")
-        whitened_chol = solve_lower(other._chol, self._chol)
-        trace_term = float((whitened_chol * whitened_chol).sum())
-        whitened_mean = solve_lower(other._chol, self.mean - other.mean)
+        trace_term = self.trace_ratio(other)
+        whitened_mean = other.whiten(self.mean - other.mean)
         mahalanobis = float(whitened_mean @ whitened_mean)
         value = 0.5 * (trace_term + mahalanobis - self.dim + other._log_det - self._log_det)
         return max(value, 0.0)
@@ -156,9 +235,36 @@ class Gaussian:
         fraction = check_fraction(fraction, "fraction")
         if other.dim != self.dim:
             raise ValueError(f"other has dimension {other.dim}, expected {self.dim}")
-        mean = self.mean + fraction * (other.mean - self.mean)
-        cov = self.cov + fraction * (other.cov - self.cov)
-        return Gaussian._from_arrays(mean, cov)
+        return blend(self, other, fraction, fraction)
+
+    def scaled(self, factor: float) -> Gaussian:
+        """N(mean, factor · cov) for a ``factor`` > 0, keeping the storage (diagonal or full)."""
+        if self._var is not None:
+            return Gaussian._from_variances(self.mean, factor * self._var)
+        return Gaussian._from_moments(self.mean, factor * self.cov, 0.0, name="the scaled covariance")
+
+
+def blend(old: Gaussian, new: Gaussian, mean_step: float, cov_step: float) -> Gaussian:
+    """``N(μ + t_μ(μ' − μ), Σ + t_Σ(Σ' − Σ))`` for steps in [0, 1]: PD as a convex combination; diagonal
+    when both policies are."""
+    mean = old.mean + mean_step * (new.mean - old.mean)
+    if old.is_diagonal and new.is_diagonal:
+        return Gaussian._from_variances(mean, old.variances + cov_step * (new.variances - old.variances))
+    return Gaussian._from_arrays(mean, old.cov + cov_step * (new.cov - old.cov))
+
+
+def diagonal_from_moments(
+    mean: np.ndarray, variances: np.ndarray, min_eig: float | None = None, name: str = "X"
+) -> Gaussian:
+    """The diagonal counterpart of :meth:`Gaussian._from_moments`: overflow refused naming ``name``,
+    variances floored at ``min_eig``, ``DEFAULT_EIG_FLOOR`` × the largest and :func:`resolution_floor`."""
+    if not all_finite(variances):
+        raise ValueError(f"{name}: the weighted variances of these samples overflow float64")
+    floor = max(0.0 if min_eig is None else min_eig, resolution_floor(mean))
+    floor = max(floor, DEFAULT_EIG_FLOOR * float(variances.max()))
+    if not floor > 0.0:
+        raise ValueError("cannot fit a covariance: all samples coincide (give min_eig to floor it)")
+    return Gaussian._from_variances(mean, np.maximum(variances, floor))
 
 
 def resolution_floor(mean: np.ndarray) -> float:

@@ -32,7 +32,10 @@ LENGTH_PENALTY = 0.15
 NOT_CROSSED_PENALTY = 4.0
 REWARDS = ("paper13", "paper14")
 BACKENDS = ("pybullet", "kinematic")
+#: Gaussians per axis of the DMP path (the paper's 10: 20 parameters); ``n_basis`` changes it.
 N_BASIS = 10
+#: Largest accepted ``n_basis``: beyond it neighbouring Gaussians of the 2 s path overlap completely.
+MAX_BASIS = 100
 #: Sampling interval of the DMP path (s); the physics step must divide it.
 PATH_DT = 0.01
 #: Largest accepted ``along_scale``/``lateral_scale`` (m per unit θ): 1 m already exceeds the arm's reach.
@@ -111,7 +114,8 @@ class WamBottlesEnv(EpisodicEnv):
     θ at each Gaussian's peak); ``action_bound``; ``motion_time`` (s, DMP duration, sampled every 10 ms);
     ``settle_time`` (s of physics after the motion before bottles are judged); ``physics_time_step`` (s);
     ``info_paths`` (add the commanded paths to ``info``); ``layout`` (a :class:`BottleLayout`, or a
-    mapping of its fields, e.g. ``{"bottle_fractions": [0.42, 0.58]}`` from a YAML config).
+    mapping of its fields, e.g. ``{"bottle_fractions": [0.42, 0.58]}`` from a YAML config); ``n_basis``
+    (Gaussians per axis, default the paper's 10: the task has 2·n_basis parameters).
 
     The task has no randomness: every PyBullet rollout starts from the same saved snapshot, so a rollout
     depends only on θ (not on the seed, nor on what ran before); ``reset(seed=...)`` seeds
@@ -137,8 +141,10 @@ class WamBottlesEnv(EpisodicEnv):
         physics_time_step: float = 0.01,
         info_paths: bool = False,
         layout: BottleLayout | Mapping[str, Any] | None = None,
+        n_basis: int = N_BASIS,
     ) -> None:
         super().__init__(render_mode)
+        self.n_basis = checks.integer("n_basis", n_basis, 2, MAX_BASIS)
         self.reward_kind = checks.choice("reward", reward, REWARDS)
         self.backend = checks.choice("backend", backend, BACKENDS)
         along_scale = checks.real("along_scale", along_scale, 0.0, MAX_SCALE)
@@ -160,7 +166,8 @@ class WamBottlesEnv(EpisodicEnv):
             )
         self.info_paths = checks.flag("info_paths", info_paths)
         self.layout = make_layout(layout)
-        self.action_space = spaces.Box(-action_bound, action_bound, shape=(2 * N_BASIS,), dtype=np.float32)
+        shape = (2 * self.n_basis,)
+        self.action_space = spaces.Box(-action_bound, action_bound, shape=shape, dtype=np.float32)
         self._setup_task_frame()
         self._setup_dmp(along_scale, lateral_scale)
         self.kinematics = WamKinematics(tool_length=TOOL_LENGTH)
@@ -186,7 +193,7 @@ class WamBottlesEnv(EpisodicEnv):
 
     def _setup_dmp(self, along_scale: float, lateral_scale: float) -> None:
         """DMP with θ = 0 ↦ a minimum-jerk straight line, and per-weight scales equalising their effect."""
-        self.dmp = DMP(n_dofs=2, n_basis=N_BASIS, execution_time=self.motion_time, dt=PATH_DT)
+        self.dmp = DMP(n_dofs=2, n_basis=self.n_basis, execution_time=self.motion_time, dt=PATH_DT)
         s = np.linspace(0.0, 1.0, len(self.dmp.times))
         progress = 10 * s**3 - 15 * s**4 + 6 * s**5
         demo = np.stack([self.line_length * progress, np.zeros_like(s)], axis=1)
@@ -224,7 +231,7 @@ class WamBottlesEnv(EpisodicEnv):
 
     def weights(self, thetas: np.ndarray) -> np.ndarray:
         """DMP weights ``(n, 2, 10)`` of normalised parameters ``(n, 20)``: ``w0 + scale ⊙ θ``."""
-        thetas = np.asarray(thetas, dtype=np.float64).reshape(-1, 2, N_BASIS)
+        thetas = np.asarray(thetas, dtype=np.float64).reshape(-1, 2, self.n_basis)
         return self.base_weights + self.weight_scale * thetas
 
     def paths(self, thetas: np.ndarray) -> np.ndarray:
