@@ -237,6 +237,13 @@ class Gaussian:
             raise ValueError(f"other has dimension {other.dim}, expected {self.dim}")
         return blend(self, other, fraction, fraction)
 
+    def moved(self, mean: np.ndarray) -> Gaussian:
+        """The same covariance (and storage) about another finite ``mean``."""
+        mean_arr = as_vector(mean, "mean", self.dim)
+        if self._var is not None:
+            return Gaussian._from_variances(mean_arr, self._var)
+        return Gaussian._from_arrays(mean_arr, self.cov, self.chol)
+
     def scaled(self, factor: float) -> Gaussian:
         """N(mean, factor · cov) for a ``factor`` > 0, keeping the storage (diagonal or full)."""
         if self._var is not None:

@@ -2,9 +2,10 @@
 
 Each :class:`TestFunction` maps a ``(n, D)`` batch of parameter vectors to ``(n,)`` rewards and knows its
 global optimum (location and reward), which is what fixed-target precisions are measured against. The
-classic ones (sphere, Rastrigin, Rosenbrock, Schwefel, Ackley) are the negated textbook costs, so their
-optimum reward is 0. The Gaussian mixture has one global and several local peaks; its optimum is found
-numerically (the neighbouring peaks shift it slightly off the global peak's centre).
+classic ones (sphere, the separable ellipsoid, Rastrigin, Rosenbrock, Schwefel, Ackley) are the negated
+textbook costs, so their optimum reward is 0. The Gaussian mixture has one global and several local
+peaks; its optimum is found numerically (the neighbouring peaks shift it slightly off the global peak's
+centre).
 
 Schwefel is rescaled by 100 (``x = 100 θ``) so that its domain [-500, 500] becomes [-5, 5] and the same
 initial distributions fit every function here; its optimum is at θ_i = 4.2097.
@@ -50,6 +51,17 @@ def _as_batch(thetas: np.ndarray, dim: int) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------- costs
 def sphere_reward(thetas: np.ndarray) -> np.ndarray:
     return -np.sum(thetas**2, axis=1)
+
+
+#: Condition number of the ellipsoid: its axis scales run from 1 to 10³ (coefficients 1 … 10⁶).
+ELLIPSOID_CONDITION = 1e6
+
+
+def ellipsoid_reward(thetas: np.ndarray) -> np.ndarray:
+    """The separable ellipsoid ``−Σ 10^{6(i−1)/(D−1)} θ_i²`` (condition 10⁶; the sphere in 1-D)."""
+    dim = thetas.shape[1]
+    exponents = np.arange(dim) / max(dim - 1, 1)
+    return -np.sum(ELLIPSOID_CONDITION**exponents * thetas**2, axis=1)
 
 
 def rastrigin_reward(thetas: np.ndarray) -> np.ndarray:
@@ -132,6 +144,7 @@ def refine_maximum(
 # ---------------------------------------------------------------------------------------------- registry
 CLASSIC: dict[str, tuple[Callable[[np.ndarray], np.ndarray], float]] = {
     "sphere": (sphere_reward, 0.0),
+    "ellipsoid": (ellipsoid_reward, 0.0),
     "rastrigin": (rastrigin_reward, 0.0),
     "rosenbrock": (rosenbrock_reward, 1.0),
     "schwefel": (schwefel_reward, SCHWEFEL_OPTIMUM),

@@ -115,6 +115,7 @@ def test_step_size_scaling_matches_the_dense_form(log_factor: float) -> None:
     scaled, factor, kl = scale_within_bound(old, new, log_factor, 0.55)
     scaled_dense, factor_dense, kl_dense = scale_within_bound(old_dense, new_dense, log_factor, 0.55)
     assert scaled.is_diagonal and kl <= 0.55
+    np.testing.assert_allclose(scaled.cov, scaled_dense.cov, rtol=1e-9)
     assert factor == pytest.approx(factor_dense, rel=1e-9) and kl == pytest.approx(kl_dense, rel=1e-9)
 
 

@@ -74,7 +74,7 @@ def test_restart_doubles_the_population_and_the_reuse_and_starts_from_the_initia
     restarts = [i for i, info in enumerate(infos) if info["restarted"]]
     assert len(restarts) == 2
     assert [infos[i]["popsize"] for i in (0, restarts[0] + 1, restarts[1] + 1)] == [10, 20, 40]
-    assert strategy.restarts_done == 2 and strategy._n_reuse == 160  # type: ignore[attr-defined]
+    assert strategy.restarts_done == 2 and strategy._n_reuse(40) == 160  # type: ignore[attr-defined]
     assert infos[-1]["stopped"] and strategy.stopped  # type: ignore[attr-defined]
     assert len(strategy.optima) == 3  # type: ignore[attr-defined]
     # the update right after a restart starts from the initial distribution with an empty buffer

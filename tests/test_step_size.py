@@ -103,6 +103,26 @@ def test_dreps_path_follows_plain_reps_weights_not_the_clusters() -> None:
     assert not np.allclose(strategy._path, steered)
 
 
+@pytest.mark.parametrize("name", ["reps", "dreps"])
+def test_the_path_reads_the_fresh_batch_not_the_reused_rollouts(name: str) -> None:
+    """Reused rollouts come from earlier policies; their weighted mean would bias the path long."""
+    from dreps_gym import reps_weights
+    from dreps_gym.adaptation import advance_path
+
+    strategy = make_strategy(name, np.zeros(3), np.eye(3), seed=2, variant="improved")
+    for _ in range(3):
+        thetas = strategy.ask(20)
+        strategy.tell(thetas, multimodal_reward(thetas, default_optima(3)))
+    old, path = strategy.policy, strategy._path.copy()
+    thetas = strategy.ask(20)
+    rewards = multimodal_reward(thetas, default_optima(3))
+    info = strategy.tell(thetas, rewards)
+    assert info["n_samples"] == 80  # the update itself used the reused rollouts
+    fresh, _ = reps_weights(rewards, strategy.params["epsilon"])
+    expected, _ = advance_path(path, fresh @ thetas - old.mean, old, 1.0 / float(fresh @ fresh))
+    np.testing.assert_allclose(strategy._path, expected, rtol=1e-9, atol=1e-12)
+
+
 def test_step_size_adaptation_converges_faster_on_a_sphere() -> None:
     """What it is for: REPS' fit cannot widen the distribution, CSA can (10-D sphere, 100 updates,
     median of three seeds)."""

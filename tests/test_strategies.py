@@ -58,7 +58,11 @@ def test_kl_bound_holds_after_every_update_and_info_is_complete(name: str) -> No
 def test_paper_defaults() -> None:
     dreps = make_strategy("dreps", np.zeros(2), np.eye(2))
     assert dreps.params["epsilon"] == 0.5 and dreps.params["xi"] == 5.0 and dreps.params["chi"] == 1.0
-    assert dreps.params["n_reuse"] == 400 and dreps.params["n_low"] == 4 and dreps.params["n_high"] == 1
+    assert dreps.params["n_low"] == 4 and dreps.params["n_high"] == 1
+    # reuse: 4 earlier rollouts per rollout of the batch (the improved default), the paper's 400 for REPS
+    assert dreps.params["n_reuse"] is None and dreps._n_reuse(50) == 200  # type: ignore[attr-defined]
+    reps = make_strategy("reps", np.zeros(2), np.eye(2))
+    assert reps._n_reuse(50) == 400 and reps._n_reuse(20) == 400  # type: ignore[attr-defined]
     ndreps = make_strategy("ndreps", np.zeros(2), np.eye(2))
     assert ndreps.params["n_low"] == 3 and ndreps.params["n_high"] == 0
     assert STRATEGIES["nreps"] is STRATEGIES["ndreps"]

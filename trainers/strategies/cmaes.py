@@ -225,11 +225,18 @@ class CMAES(Strategy):
         self._policy = self._current_gaussian()
 
     def _current_gaussian(self) -> Gaussian:
-        """pycma's distribution N(m, σ² C) (C including the CMA_stds scaling), made symmetric PD."""
-        cov = self._es.sigma**2 * np.asarray(self._es.sm.covariance_matrix, dtype=np.float64)
+        """pycma's distribution N(m, σ² C) (C including the CMA_stds scaling), made symmetric PD.
+
+        With ``CMA_diagonal: true`` (sep-CMA-ES) pycma keeps no matrix at all: C is the identity and the
+        variances live in its diagonal decoding, so the policy is a diagonal Gaussian (O(D) per update).
+        """
+        mean = np.asarray(self._es.mean, dtype=np.float64)
         scaling = np.asarray(self._es.sigma_vec.scaling, dtype=np.float64) * np.ones(self.dim)
+        if self._es.sm.covariance_matrix is None:
+            return Gaussian.diagonal(mean, self._es.sigma**2 * scaling**2)
+        cov = self._es.sigma**2 * np.asarray(self._es.sm.covariance_matrix, dtype=np.float64)
         cov = scaling[:, None] * cov * scaling[None, :]
-        return Gaussian(np.asarray(self._es.mean, dtype=np.float64), 0.5 * (cov + cov.T))
+        return Gaussian(mean, 0.5 * (cov + cov.T))
 
     def condition_number(self) -> float:
         """Condition number of the current search covariance (largest / smallest eigenvalue)."""

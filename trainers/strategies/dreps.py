@@ -12,7 +12,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from dreps_gym import Gaussian, cluster_samples, reps_weights, update_policy
+from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.dreps import MAX_BACKTRACKS, split_nu_min
 from dreps_gym.validation import check_count, check_fraction, check_non_negative, check_positive
 from trainers.strategies.reps import REPS
@@ -27,7 +27,9 @@ class DREPS(REPS):
     the repulsive/attractive clusters), ``selection`` ("two-means" | "fixed"), ``rho`` (eq. 4 weight,
     None: 10/D), ``tau`` (low-reward transform offset), ``max_backtracks`` (KL-guard halvings),
     ``low_shrinkage`` (repulsors' covariance pulled toward the policy's; 1: means only, see
-    :func:`dreps_gym.cluster_samples`).
+    :func:`dreps_gym.cluster_samples`), ``noise_margin`` (raise each cluster's ξ/χ by the KL its own
+    sampling noise puts between it and the policy, D/(2 n_eff): :func:`dreps_gym.update_policy`; None:
+    the variant's, on for the improved one).
     Defaults are the paper's 2-D DREPS (up to 4 repulsive clusters chosen by the 2-means, 1 attractive)
     with the improved fit (``variant="improved"``); ``variant="paper"`` is the paper's algorithm.
 
@@ -54,6 +56,7 @@ class DREPS(REPS):
         "tau": 0.1,
         "max_backtracks": MAX_BACKTRACKS,
         "low_shrinkage": 1.0,
+        "noise_margin": None,
         "variant": "improved",
         "restart_memory": False,
         "memory_scale": 0.5,
@@ -82,6 +85,8 @@ class DREPS(REPS):
             raise ValueError(f"selection must be 'two-means' or 'fixed', got {params['selection']!r}")
         if params["low_shrinkage"] is not None:
             params["low_shrinkage"] = check_fraction(params["low_shrinkage"], "low_shrinkage")
+        if params["noise_margin"] is not None and not isinstance(params["noise_margin"], bool):
+            raise ValueError(f"noise_margin must be True, False or None, got {params['noise_margin']!r}")
         if params["nu_split"] not in ("paper", "equal"):
             raise ValueError(f"nu_split must be 'paper' or 'equal', got {params['nu_split']!r}")
         if not isinstance(params["restart_memory"], bool):
@@ -90,20 +95,6 @@ class DREPS(REPS):
         if params["memory_nu_min"] is not None:
             params["memory_nu_min"] = check_non_negative(params["memory_nu_min"], "memory_nu_min")
         return params
-
-    def _path_weights(
-        self, rewards: np.ndarray, log_sampling: np.ndarray, thetas: np.ndarray, info: dict[str, Any]
-    ) -> np.ndarray:
-        """Plain REPS' weights on the same samples, not the update's own.
-
-        The update's weights carry the clusters' push and pull, a deliberate steering that repeats from
-        update to update and so reads as a slope to the path: with them, DREPS kept widening after it
-        had passed the bottles (50-seed compare at the paper's settings: 30/50 solved, against 50/50
-        with REPS' weights) and nDREPS did not settle on the 2-D task. The path is to measure the reward
-        landscape, and REPS' weights are the rewards' own verdict under the same KL bound.
-        """
-        log_ratio = self.policy.logpdf(thetas) - log_sampling
-        return reps_weights(rewards, self.params["epsilon"], log_ratio)[0]
 
     def memory_repulsors(self) -> list[Gaussian]:
         """The converged optima kept as repulsors: ``N(μ*, memory_scale² · Σ₀)``, Σ₀ the initial cov.
@@ -126,8 +117,8 @@ class DREPS(REPS):
         count = len(self._optima) if keep is True else int(keep)
         if not count:
             return []
-        cov = self.params["memory_scale"] ** 2 * self._initial.cov
-        return [Gaussian(g.mean, cov) for g, _ in self._optima[-count:]]
+        shape = self._initial.scaled(self.params["memory_scale"] ** 2)
+        return [shape.moved(g.mean) for g, _ in self._optima[-count:]]
 
     def _update(
         self, thetas: np.ndarray, rewards: np.ndarray, log_sampling: np.ndarray
@@ -166,6 +157,7 @@ class DREPS(REPS):
             kl_tolerance=p["kl_tolerance"],
             max_backtracks=p["max_backtracks"],
             fit_rule=self.fit_rule,
+            noise_margin=self._setting("noise_margin"),
         )
         info["clusters_low"] = [(g.mean, g.cov) for g in low]
         info["clusters_high"] = [(g.mean, g.cov) for g in high]

@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from dreps_gym import Gaussian, update_policy
+from dreps_gym import Gaussian, reps_weights, update_policy
 from dreps_gym.adaptation import CENTRES, RATES, FitRule, advance_path, scale_within_bound
 from dreps_gym.dreps import KL_TOLERANCE
 from dreps_gym.numerics import logsumexp_rows, mean_of
@@ -28,14 +28,35 @@ REUSE_WEIGHTINGS = ("mixture", "none")
 #: ``variant="paper"`` reproduces the paper's algorithm exactly; ``"improved"`` is the default of nDREPS
 #: and DREPS (see :mod:`dreps_gym.adaptation` and ``docs/algorithm.md`` for the ablation behind it).
 VARIANTS = ("paper", "improved")
-#: What each variant sets for the parameters left at None (an explicit value always wins).
+#: What each variant sets for the parameters left at None (an explicit value always wins). ``n_reuse``
+#: None of the improved variant means :data:`REUSE_PER_ROLLOUT` × the batch size.
 VARIANT_PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {"centre": "new", "cov_rate": "one", "step_size": "none"},
-    "improved": {"centre": "new", "cov_rate": "ess", "step_size": "csa"},
-}
+    "paper": {
+        "centre": "new", "cov_rate": "one", "step_size": "none", "covariance": "full", "n_reuse": 400,
+        "noise_margin": False,
+    },
+    "improved": {
+        "centre": "new", "cov_rate": "ess", "step_size": "csa", "covariance": "auto", "n_reuse": None,
+        "noise_margin": True,
+    },
+}  # fmt: skip
 #: ``step_size``: "none" (the covariance is what the KL-guarded fit gives) or "csa" (its scale is then
 #: adapted by CMA-ES's cumulative step-size rule, inside the same KL bound: REPS._adapt_step_size).
 STEP_SIZES = ("none", "csa")
+#: ``covariance``: "full" (any covariance, O(D³) per factorisation), "diagonal" (D variances, O(N·D) per
+#: update, at sep-CMA-ES's faster rate) or "auto": diagonal from :data:`DIAGONAL_FROM` parameters on
+#: when the initial covariance is diagonal, full below.
+COVARIANCES = ("full", "diagonal", "auto")
+#: The dimension from which ``covariance="auto"`` is diagonal. A full covariance needs about
+#: (D + 2)²/(2 n_eff) updates to adapt at CMA-ES's rank-μ rate, a diagonal one 3(D + 2)/(2 n_eff):
+#: with the n_eff ≈ 10–40 of the default N and reuse, 10–40 against 2–5 updates at D = 20, 50–180 against
+#: 3–10 at D = 40, 200–900 against 6–25 at D = 84. Measured (docs/algorithm.md): the full model is better
+#: at D ≤ 20 (rotated BBOB problems), the diagonal one at D = 40–84 (bbob-largescale, the 60-parameter
+#: bottles, the 84-parameter circle), and only the diagonal one is cheap at D = 300.
+DIAGONAL_FROM = 40
+#: The improved variant's reuse: this many earlier rollouts per rollout of the current batch (the
+#: paper's 200 of 50; every figure of docs/benchmarks.md was measured at this ratio).
+REUSE_PER_ROLLOUT = 4
 
 
 class REPS(IpopRestarts):
@@ -58,13 +79,14 @@ class REPS(IpopRestarts):
     #: Default parameter values; subclasses extend them. Keys are the accepted keyword arguments.
     defaults: ClassVar[dict[str, Any]] = {
         "epsilon": 0.5,
-        "n_reuse": 400,
+        "n_reuse": None,
         "reuse_weighting": "mixture",
         "kl_tolerance": KL_TOLERANCE,
         "variant": "paper",
         "centre": None,
         "cov_rate": None,
         "step_size": None,
+        "covariance": None,
         **IpopRestarts.restart_defaults,
     }
 
@@ -74,6 +96,8 @@ class REPS(IpopRestarts):
         if unknown:
             raise ValueError(f"unknown parameter(s) for strategy {self.name!r}: {', '.join(unknown)}")
         self.params = self._validate({**self.defaults, **params})
+        if self._diagonal:
+            self._policy = self._initial = diagonal_policy(self.policy, "cov")
         self._buffer_thetas = np.zeros((0, self.dim))
         self._buffer_rewards = np.zeros(0)
         self._buffer_batch = np.zeros(0, dtype=np.int64)
@@ -83,7 +107,8 @@ class REPS(IpopRestarts):
     # ------------------------------------------------------------------ configuration
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
         params["epsilon"] = check_positive(params["epsilon"], "epsilon")
-        params["n_reuse"] = check_count(params["n_reuse"], "n_reuse")
+        if params["n_reuse"] is not None:
+            params["n_reuse"] = check_count(params["n_reuse"], "n_reuse")
         params["kl_tolerance"] = check_non_negative(params["kl_tolerance"], "kl_tolerance")
         if params["reuse_weighting"] not in REUSE_WEIGHTINGS:
             raise ValueError(
@@ -97,6 +122,8 @@ class REPS(IpopRestarts):
             raise ValueError(f"step_size must be one of {STEP_SIZES} or None, got {params['step_size']!r}")
         if params["cov_rate"] is not None and params["cov_rate"] not in RATES:
             raise ValueError(f"cov_rate must be one of {RATES} or None, got {params['cov_rate']!r}")
+        if params["covariance"] is not None and params["covariance"] not in COVARIANCES:
+            raise ValueError(f"covariance must be one of {COVARIANCES} or None, got {params['covariance']!r}")
         return self._validate_restarts(params)
 
     def _setting(self, key: str) -> Any:
@@ -110,9 +137,20 @@ class REPS(IpopRestarts):
         return FitRule(self._setting("centre"), self._setting("cov_rate"))
 
     @property
-    def _n_reuse(self) -> int:
-        """How many earlier rollouts are kept: ``n_reuse``, grown with the population after restarts."""
-        return self._grown(self.params["n_reuse"])
+    def _diagonal(self) -> bool:
+        """Whether the policy is stored as its variances (``covariance``, :data:`DIAGONAL_FROM`)."""
+        if self._policy.is_diagonal:
+            return True
+        model = self._setting("covariance")
+        if model == "auto":
+            return self.dim >= DIAGONAL_FROM and _is_diagonal(self.policy.cov)
+        return model == "diagonal"
+
+    def _n_reuse(self, batch: int) -> int:
+        """How many earlier rollouts are kept after a batch of ``batch``: ``n_reuse`` (grown with the
+        population after restarts), or :data:`REUSE_PER_ROLLOUT` × the batch when it is None."""
+        n_reuse = self._setting("n_reuse")
+        return REUSE_PER_ROLLOUT * batch if n_reuse is None else self._grown(n_reuse)
 
     # ------------------------------------------------------------------ ask / tell
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
@@ -120,7 +158,13 @@ class REPS(IpopRestarts):
         thetas, rewards = check_samples(thetas, rewards, self.dim)
         if self.params["restarts"]:
             return self._tell_restarting(thetas, rewards)
-        return self._tell(thetas, rewards)
+        if self._stopped:
+            return {**self._stopped_info(rewards), "stop": "", "stopped": True}
+        info = self._tell(thetas, rewards)
+        if self._ran_away():
+            self._stop_run("tolupsigma")
+            info.update(stop="tolupsigma", stopped=True)
+        return info
 
     def _tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
         batch_id = self.n_updates
@@ -131,11 +175,10 @@ class REPS(IpopRestarts):
         log_sampling = self._log_sampling(all_thetas, all_batches)
         new_policy, info = self._update(all_thetas, all_rewards, log_sampling)
         if self._setting("step_size") == "csa":
-            weights = self._path_weights(all_rewards, log_sampling, all_thetas, info)
-            new_policy = self._adapt_step_size(all_thetas, weights, info, new_policy)
+            new_policy = self._adapt_step_size(thetas, rewards, info, new_policy)
         self._policy = new_policy
         self.n_updates += 1
-        self._keep_recent(all_thetas, all_rewards, all_batches)
+        self._keep_recent(all_thetas, all_rewards, all_batches, len(rewards))
         info.update(
             n_samples=len(all_rewards),
             reward_mean=mean_of(rewards),
@@ -156,14 +199,8 @@ class REPS(IpopRestarts):
             fit_rule=self.fit_rule,
         )
 
-    def _path_weights(
-        self, rewards: np.ndarray, log_sampling: np.ndarray, thetas: np.ndarray, info: dict[str, Any]
-    ) -> np.ndarray:
-        """The weights whose mean move the step-size path follows: REPS' own (DREPS overrides this)."""
-        return np.asarray(info["weights"], dtype=np.float64)
-
     def _adapt_step_size(
-        self, thetas: np.ndarray, weights: np.ndarray, info: dict[str, Any], new_policy: Gaussian
+        self, thetas: np.ndarray, rewards: np.ndarray, info: dict[str, Any], new_policy: Gaussian
     ) -> Gaussian:
         """Scale the updated covariance by CMA-ES's cumulative step-size rule, inside the KL bound.
 
@@ -173,12 +210,21 @@ class REPS(IpopRestarts):
         ``docs/algorithm.md``).
         The path of the weighted mean's moves (:func:`dreps_gym.adaptation.advance_path`) says which:
         consecutive moves that agree widen the distribution, moves that cancel narrow it. The step is
-        the mean move of ``weights`` (:meth:`_path_weights`) before the guard shortens it. The
-        scaled policy is kept only as far as KL(new ‖ old) ≤ ε(1 + tol) still holds
+        the mean move of plain REPS' weights on the **fresh batch** ``thetas`` alone, before the guard
+        shortens it. Not the update's own weights: reused rollouts come from earlier, wider policies,
+        and their importance-weighted mean varies more than Σ/n_eff, so a path fed with it reads
+        "consistent moves" from noise and widens the distribution without end (a 100-D sphere: mean
+        std 1 → 5 while the mean got worse; the 84-parameter circle: std 1 → 3, cost above the
+        demonstration's); nor DREPS' weights, whose clusters steer the same way update after update
+        (with them DREPS kept widening after it had passed the bottles: 30/50 solved against 50/50).
+        The path is to measure the reward landscape, and REPS' weights on fresh samples are the
+        rewards' own verdict, N(0, I) after whitening when they carry no information. The scaled
+        policy is kept only as far as KL(new ‖ old) ≤ ε(1 + tol) still holds
         (:func:`dreps_gym.adaptation.scale_within_bound`), so the guarantee is the KL guard's.
         Reported as ``info["step_size_factor"]`` (the variance factor applied).
         """
         old = self.policy
+        weights = reps_weights(rewards, self.params["epsilon"])[0]
         n_eff = 1.0 / float(weights @ weights)
         self._path, log_factor = advance_path(self._path, weights @ thetas - old.mean, old, n_eff)
         bound = self.params["epsilon"] * (1.0 + self.params["kl_tolerance"])
@@ -201,8 +247,10 @@ class REPS(IpopRestarts):
         log_terms = np.column_stack([self._batch_policies[int(i)].logpdf(thetas) for i in ids])
         return logsumexp_rows(log_terms + np.log(counts / counts.sum()))
 
-    def _keep_recent(self, thetas: np.ndarray, rewards: np.ndarray, batches: np.ndarray) -> None:
-        keep = self._n_reuse
+    def _keep_recent(
+        self, thetas: np.ndarray, rewards: np.ndarray, batches: np.ndarray, batch: int
+    ) -> None:
+        keep = self._n_reuse(batch)
         start = max(0, len(rewards) - keep)
         self._buffer_thetas, self._buffer_rewards = thetas[start:], rewards[start:]
         self._buffer_batch = batches[start:]
@@ -213,7 +261,11 @@ class REPS(IpopRestarts):
     def get_state(self) -> StrategyState:
         data, arrays = super().get_state()
         ids = sorted(self._batch_policies)
-        data.update(params=self.params, batch_ids=ids)
+        data.update(
+            params=self.params, batch_ids=ids, diagonal=self.policy.is_diagonal, initial_std=self._initial_std
+        )
+        if self._stopped and not self.params["restarts"]:
+            data.update(stopped=True, stop=self._stop)
         arrays.update(
             step_size_path=self._path,
             buffer_thetas=self._buffer_thetas,
@@ -247,7 +299,32 @@ class REPS(IpopRestarts):
             int(i): Gaussian(m, c)
             for i, m, c in zip(data["batch_ids"], arrays["batch_means"], arrays["batch_covs"], strict=True)
         }
+        if data.get("stopped") is True and not self.params["restarts"]:
+            self._stopped, self._stop = True, str(data.get("stop", ""))
+        if "initial_std" in data:  # the step-size cap's reference (files from before it: the constructor's)
+            self._initial_std = check_positive(data["initial_std"], "strategy.initial_std")
+        if data.get("diagonal") is True:  # files store covariances; the model is diagonal again
+            self._policy = diagonal_policy(self.policy, "strategy.cov")
+            self._batch_policies = {
+                i: diagonal_policy(g, "strategy.batch_covs") for i, g in self._batch_policies.items()
+            }
         state = data.get("restart")
         if not self.params["restarts"] or state is None:
             return
         self._set_restart_state(state, arrays)
+        if self.policy.is_diagonal:
+            self._initial = diagonal_policy(self._initial, "strategy.initial_cov")
+
+
+def _is_diagonal(cov: np.ndarray) -> bool:
+    """True when every off-diagonal entry of ``cov`` is exactly zero."""
+    return not np.any(cov - np.diag(np.diagonal(cov)))
+
+
+def diagonal_policy(policy: Gaussian, field: str) -> Gaussian:
+    """``policy`` stored as its variances; a ``ValueError`` naming ``field`` if it has correlations."""
+    if policy.is_diagonal:
+        return policy
+    if not _is_diagonal(policy.cov):
+        raise ValueError(f"{field}: a diagonal covariance model needs a diagonal covariance")
+    return Gaussian.diagonal(policy.mean, np.diagonal(policy.cov).copy())

@@ -13,6 +13,7 @@ provides ``_tell`` (one update), ``_reset_run`` (forget the current run's sample
 from __future__ import annotations
 
 import abc
+import logging
 from typing import Any, ClassVar
 
 import numpy as np
@@ -31,6 +32,13 @@ RESTART_TOLSTD = 1e-3
 #: range over the last ``k = 10 + ⌈30 D / N⌉`` updates (pycma's tolfun/tolflatfitness history length;
 #: the strategy never sees the mean's reward, only the batches').
 RESTART_TOLFUN = 1e-9
+#: Every run stops (or, with restarts left, restarts) once its largest standard deviation exceeds this
+#: many times the initial one: pycma's ``tolupsigma`` (1e20, "creeping behaviour"). Only an unbounded
+#: reward — a slope that never ends, such as ``reward = θ.sum()`` — makes the step-size path widen the
+#: distribution without end; each update's variance factor is bounded by the KL bound, so the run stops
+#: with every number far inside float64 (the mean has moved at most a few stds per update).
+TOLUPSIGMA = 1e20
+LOGGER = logging.getLogger(__name__)
 
 
 class IpopRestarts(Strategy):
@@ -102,17 +110,19 @@ class IpopRestarts(Strategy):
 
     # ------------------------------------------------------------------ convergence and restarts
     def _converged(self, rewards: np.ndarray) -> str:
-        """The stop reason of the current run ("" while it goes on): ``tolstd`` or ``tolfun``.
+        """The stop reason of the current run ("" while it goes on): tolupsigma, tolstd or tolfun.
 
-        ``tolstd``: largest std < :data:`RESTART_TOLSTD` × initial. ``tolfun``: the best batch reward
-        improved by less than :data:`RESTART_TOLFUN` × the run's first batch reward range over the last
-        ``k = 10 + ⌈30 D / N⌉`` updates.
+        ``tolupsigma``: see :meth:`_ran_away`. ``tolstd``: largest std < :data:`RESTART_TOLSTD` × initial.
+        ``tolfun``: the best batch reward improved by less than :data:`RESTART_TOLFUN` × the run's first
+        batch reward range over the last ``k = 10 + ⌈30 D / N⌉`` updates.
         """
         if not self._run_best.size:
             spread = float(rewards.max() - rewards.min())
             self._run_range = spread if np.isfinite(spread) and spread > 0.0 else 1.0
         self._run_best = np.append(self._run_best, float(rewards.max()))
-        if largest_std(self.policy.cov) < RESTART_TOLSTD * self._initial_std:
+        if self._ran_away():
+            return "tolupsigma"
+        if self.policy.largest_std < RESTART_TOLSTD * self._initial_std:
             return "tolstd"
         k = 10 + int(np.ceil(30.0 * self.dim / rewards.size))
         if self._run_best.size > k:
@@ -120,6 +130,34 @@ class IpopRestarts(Strategy):
             if recent - before < RESTART_TOLFUN * self._run_range:
                 return "tolfun"
         return ""
+
+    def _ran_away(self) -> bool:
+        """True when the largest std exceeds :data:`TOLUPSIGMA` × the initial one (pycma's ``tolupsigma``):
+        the step size grows without end, which only an unbounded reward makes it do. The trace bounds
+        the largest eigenvalue from above, so the eigenvalues are computed only near the cap."""
+        limit = TOLUPSIGMA * self._initial_std
+        if float(self.policy.variances.sum()) <= limit * limit:
+            return False
+        return self.policy.largest_std > limit
+
+    def _stop_run(self, reason: str) -> None:
+        """End the run for good: the distribution stays final and ``tell`` changes nothing."""
+        self._stopped, self._stop = True, reason
+        LOGGER.warning(
+            "%s stopped after %d updates (%s): the largest std is %.3g times the initial one; the policy "
+            "is kept as it is (finite and positive definite)",
+            self.name, self.n_updates, reason, self.policy.largest_std / self._initial_std,
+        )  # fmt: skip
+
+    def _stopped_info(self, rewards: np.ndarray) -> dict[str, Any]:
+        """The info of a ``tell`` after the strategy has stopped: the batch only, nothing learnt."""
+        return {
+            "kl": 0.0,
+            "entropy": self.policy.entropy(),
+            "guard": "none",
+            "reward_mean": mean_of(rewards),
+            "reward_max": float(rewards.max()),
+        }
 
     def _after_tell(self, rewards: np.ndarray) -> str:
         """Test convergence; restart (IPOP) while restarts are left, else stop."""
@@ -129,6 +167,8 @@ class IpopRestarts(Strategy):
         self._stop = reason
         self._optima.append((self.policy, mean_of(rewards)))
         if self._restart >= self.params["restarts"]:
+            if reason == "tolupsigma":
+                self._stop_run(reason)
             self._stopped = True
             return reason
         self._restart += 1
@@ -141,13 +181,7 @@ class IpopRestarts(Strategy):
         """:meth:`_tell`, then the restart test; a stopped strategy only reports the batch."""
         restart, popsize = self._restart, len(rewards)
         if self._stopped:
-            info: dict[str, Any] = {
-                "kl": 0.0,
-                "entropy": self.policy.entropy(),
-                "guard": "none",
-                "reward_mean": mean_of(rewards),
-                "reward_max": float(rewards.max()),
-            }
+            info = self._stopped_info(rewards)
             reason = ""
         else:
             info = self._tell(thetas, rewards)

@@ -16,6 +16,11 @@ Conventions (COCO's example experiments): start at ``problem.initial_solution`` 
 a run ends at the budget, when the strategy stops, or once every target is reached. f* is taken from
 COCO's ``_best_parameter``. Targets: Δf = 10^1 … 10^-8 (ten of COCO's 51 targets, one per decade), plus
 the harness's precision targets (5 %, 1 %, 0.1 %, 0.01 % of f(x0) − f*).
+
+``suite: bbob-largescale`` (in a config's ``bbob`` section) runs COCO's large-scale suite instead: the
+same 24 functions at D = 20, 40, 80, 160, 320, 640, with their rotations replaced by permuted block
+rotations (blocks of up to 40) so that a function costs O(D) to evaluate. Its problems are named
+``bbobls_fFF_dDDD`` and grouped as ``largescale <group> D=<D>``.
 """
 
 from __future__ import annotations
@@ -54,17 +59,30 @@ def function_group(function: int) -> str:
     raise ValueError(f"bbob function must be in 1..24, got {function!r}")
 
 
+#: The dimensions each COCO suite has.
+SUITE_DIMENSIONS: dict[str, tuple[int, ...]] = {
+    "bbob": (2, 3, 5, 10, 20, 40),
+    "bbob-largescale": (20, 40, 80, 160, 320, 640),
+}
+
+
 def suite_problems(
-    functions: Sequence[int] = tuple(range(1, 25)), dimensions: Sequence[int] = (2, 5, 10)
+    functions: Sequence[int] = tuple(range(1, 25)),
+    dimensions: Sequence[int] = (2, 5, 10),
+    suite: str = "bbob",
 ) -> list[dict[str, Any]]:
-    """Problem specs of the harness for every (function, dimension)."""
+    """Problem specs of the harness for every (function, dimension) of ``suite``."""
+    if suite not in SUITE_DIMENSIONS:
+        raise ValueError(f"bbob suite must be one of {sorted(SUITE_DIMENSIONS)}, got {suite!r}")
     specs = []
     for dim in dimensions:
-        if int(dim) not in (2, 3, 5, 10, 20, 40):
-            raise ValueError(f"bbob dimensions are 2, 3, 5, 10, 20, 40; got {dim!r}")
+        if int(dim) not in SUITE_DIMENSIONS[suite]:
+            allowed = ", ".join(map(str, SUITE_DIMENSIONS[suite]))
+            raise ValueError(f"{suite} dimensions are {allowed}; got {dim!r}")
         for function in functions:
             function_group(int(function))
-            specs.append({"kind": "bbob", "function": int(function), "dim": int(dim)})
+            spec = {"kind": "bbob", "function": int(function), "dim": int(dim)}
+            specs.append(spec if suite == "bbob" else {**spec, "suite": suite})
     return specs
 
 
@@ -88,10 +106,10 @@ def _in_directory(path: str | Path) -> Iterator[None]:
         os.chdir(previous)
 
 
-def _one_problem(function: int, dim: int, instance: int) -> tuple[Any, Any]:
+def _one_problem(function: int, dim: int, instance: int, suite_name: str = "bbob") -> tuple[Any, Any]:
     cocoex = _cocoex()
     options = f"function_indices:{function} dimensions:{dim} instance_indices:{instance}"
-    suite = cocoex.Suite("bbob", "", options)
+    suite = cocoex.Suite(suite_name, "", options)
     return suite, next(iter(suite))
 
 
@@ -110,15 +128,18 @@ def bbob_problem(spec: Mapping[str, Any], instance: int, workdir: str | None, al
     ``close`` frees the observer, which flushes COCO's files, and restores it.
     """
     function, dim, instance = int(spec["function"]), int(spec["dim"]), int(instance)
+    suite_name = str(spec.get("suite", "bbob"))
     if instance < 1:
         raise ValueError(f"bbob instances start at 1, got {instance}")
     function_group(function)
-    suite, observed = _one_problem(function, dim, instance)
-    twin_suite, twin = _one_problem(function, dim, instance)
+    suite, observed = _one_problem(function, dim, instance, suite_name)
+    twin_suite, twin = _one_problem(function, dim, instance, suite_name)
     f_opt = optimum_value(twin)
     previous = os.getcwd()
     os.chdir(workdir or previous)
-    folder = Path("exdata") / algorithm / f"f{function:02d}_d{dim:02d}_i{instance:02d}"
+    large = suite_name == "bbob-largescale"
+    prefix, width = ("ls_f", 3) if large else ("f", 2)
+    folder = Path("exdata") / algorithm / f"{prefix}{function:02d}_d{dim:0{width}d}_i{instance:02d}"
     shutil.rmtree(folder, ignore_errors=True)  # a rerun replaces the job's stale data
     options = f"result_folder: {folder.relative_to('exdata')} algorithm_name: {algorithm}"
     observer = _cocoex().Observer("bbob", options)
@@ -143,7 +164,9 @@ def bbob_problem(spec: Mapping[str, Any], instance: int, workdir: str | None, al
         *(Target(f"Δf 1e{int(np.log10(d)):+d}", -(f_opt + d)) for d in DELTA_TARGETS),
         *precision_targets(initial, -f_opt, spec.get("precisions", PRECISIONS)),
     )
+    name = f"bbobls_f{function:02d}_d{dim:03d}" if large else f"bbob_f{function:02d}_d{dim:02d}"
+    group = f"{'largescale ' if large else ''}{function_group(function)} D={dim}"
     return Problem(
-        f"bbob_f{function:02d}_d{dim:02d}", dim, reward, x0, float(spec.get("init_std", SIGMA0)),
-        tuple(targets), f"{function_group(function)} D={dim}", mean_reward, close,
+        name, dim, reward, x0, float(spec.get("init_std", SIGMA0)), tuple(targets), group, mean_reward,
+        close,
     )  # fmt: skip

@@ -140,8 +140,9 @@ def _env_problem(spec: Mapping[str, Any]) -> Problem:
     initial = float(reward(mean[None])[0])
     targets = _bottle_targets(initial) if kind == "bottles" else _circle_targets(initial, spec)
     return Problem(
-        kind, dim, reward, mean, float(spec.get("init_std", 1.0)), targets, str(spec.get("group", ""))
-    )
+        str(spec.get("name", kind)), dim, reward, mean, float(spec.get("init_std", 1.0)), targets,
+        str(spec.get("group", "")),
+    )  # fmt: skip
 
 
 #: The bottle task's reward cannot exceed −0.15 × 0.7 m (the straight line's length, which knocks both
@@ -197,5 +198,7 @@ def problem_name(spec: Mapping[str, Any]) -> str:
             name = f"mixture{int(spec.get('kwargs', {}).get('n_local', 4)) + 1}"
         return f"{name}_d{dim}"
     if kind == "bbob":
+        if spec.get("suite") == "bbob-largescale":
+            return f"bbobls_f{int(spec['function']):02d}_d{int(dim):03d}"
         return f"bbob_f{int(spec['function']):02d}_d{int(dim):02d}"
     return str(kind)

@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from dreps_gym import Gaussian
 from trainers.experiments.bench.config import default_popsize, job_list, normalise_config
 from trainers.experiments.bench.problems import Problem, local_problem, problem_name
 from trainers.experiments.bench.records import (
@@ -98,7 +99,7 @@ def run_one(
     record.hits_mean, record.hits_best = [None] * len(levels), [None] * len(levels)
     curve = RunCurve()
     record.initial_reward = mean_reward = problem.evaluate_mean(strategy.mean)
-    initial_std = largest_std(strategy.cov)
+    initial_std = _largest_std(strategy)
     _mark_hits(record.hits_mean, levels, mean_reward, 0)
     curve.add(0, 0, mean_reward, -math.inf, initial_std)
     while True:
@@ -127,7 +128,7 @@ def run_one(
         )
         _mark_hits(record.hits_mean, levels, mean_reward, record.spent)
         _mark_hits(record.hits_best, levels, record.best_reward, record.spent)
-        std = largest_std(strategy.cov)
+        std = _largest_std(strategy)
         curve.add(record.updates, record.spent, mean_reward, record.best_reward, std)
         if not math.isfinite(std):
             record.stop = "diverged"
@@ -143,6 +144,15 @@ def run_one(
     record.wall_seconds = time.perf_counter() - started
     record.cpu_seconds = time.process_time() - cpu_started
     return record, curve
+
+
+def _largest_std(strategy: Any) -> float:
+    """The search distribution's largest std: O(D) for a diagonal policy (no D × D eigenproblem per
+    update at D = 300), NaN when a strategy's covariance holds inf/NaN."""
+    policy = getattr(strategy, "policy", None)
+    if isinstance(policy, Gaussian):
+        return policy.largest_std
+    return largest_std(strategy.cov)
 
 
 def _mark_hits(hits: list[int | None], levels: np.ndarray, reward: float, spent: int) -> None:
