@@ -1,7 +1,10 @@
-"""Speed of the core: one DREPS update (clustering + dual + WMLE + guard) and one REPS update for
-N = 50, D = 20, and batched Multimodal2D evaluation. Targets (issue 2): DREPS ≤ 2 ms, REPS ≤ 0.5 ms
-(median over all calls on 10 independent batches), ≥ 10⁶ θ/s. The paper's clustering alone took 0.52 s
-in MATLAB; its ratio to ours is printed.
+"""Speed of the core and of what a user gets: one DREPS update (clustering + dual + fit + guard) and one
+REPS update for N = 50, D = 20; the default ``dreps`` strategy's whole ``tell`` in its steady state (the
+default reuse of 4N = 200 earlier rollouts, the step-size path) at D = 20 and at D = 300 (the diagonal
+covariance model), each beside pycma's ``tell`` at the same population in the same process; batched
+Multimodal2D evaluation. Targets: the core DREPS update ≤ 2 ms, REPS ≤ 0.5 ms (median over all calls on
+10 independent batches), ≥ 10⁶ θ/s; the default ``tell`` ≤ 2 × pycma's at N = 50, D = 20 and ≤ 20 ms at
+D = 300. The paper's clustering alone took 0.52 s in MATLAB; its ratio to ours is printed.
 
     python benchmarks/bench_speed.py
 """
@@ -15,6 +18,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
+import time
 from collections import Counter
 from functools import partial
 
@@ -58,7 +62,10 @@ def main() -> None:
     dreps_s = _pooled_median([partial(dreps_update, *problem) for problem in problems], 50)
     improved = FitRule(rate="ess")  # the default of the dreps strategy (variant="improved")
     improved_s = _pooled_median([partial(dreps_update, *p, fit_rule=improved) for p in problems], 50)
-    strategy_s = _pooled_median([partial(_strategy_tell, *p) for p in problems], 50)
+    strategy_s = _steady_tell("dreps", 20)
+    cma_s = _steady_tell("cmaes", 20)
+    large_s = _steady_tell("dreps", 300)
+    large_cma_s = _steady_tell("cmaes", 300, {"cma_options": {"CMA_diagonal": True}})
     cluster_s = _pooled_median(
         [
             partial(cluster_samples, thetas, rewards, policy, n_clusters=6, n_low=4, n_high=1)
@@ -83,9 +90,13 @@ def main() -> None:
     print(f"| DREPS update (clustering + dual + WMLE + guard) | {dreps_s * 1e3:.3f} ms | ≤ 2 ms |")
     print(f"| DREPS update, improved fit (core only) | {improved_s * 1e3:.3f} ms | ≤ 2 ms |")
     print(
-        f"| DREPS strategy `tell`, the default (+ reuse weights, step-size path) | {strategy_s * 1e3:.3f} ms "
-        "| ≤ 2 ms |"
+        f"| `dreps` strategy `tell` with the user's defaults (reuse 4N = 200, step-size path) "
+        f"| {strategy_s * 1e3:.3f} ms | ≤ 2 × pycma |"
     )
+    print(f"| pycma `tell`, population 50, same process | {cma_s * 1e3:.3f} ms | |")
+    print(f"| ratio of the two | {strategy_s / cma_s:.1f}× | ≤ 2× |")
+    print(f"| `dreps` `tell`, D = 300 (diagonal model), user defaults | {large_s * 1e3:.3f} ms | ≤ 20 ms |")
+    print(f"| pycma `tell` with `CMA_diagonal`, D = 300, population 50 | {large_cma_s * 1e3:.3f} ms | |")
     print(
         f"| clustering alone (both passes) | {cluster_s * 1e3:.3f} ms "
         f"| paper 520 ms in MATLAB: {PAPER_CLUSTERING_SECONDS / cluster_s:,.0f}× faster |"
@@ -95,12 +106,26 @@ def main() -> None:
     print(f"| Multimodal2D batched evaluation | {1e6 / eval_s / 1e6:.2f} M θ/s | ≥ 1 M θ/s |")
 
 
-def _strategy_tell(policy: Gaussian, thetas: np.ndarray, rewards: np.ndarray) -> dict:
-    """One ``tell`` of the default ``dreps`` strategy (improved: rate + step-size path), no reuse."""
+def _steady_tell(name: str, dim: int, params: dict | None = None, n: int = 50, updates: int = 40) -> float:
+    """Median wall time of a strategy's ``tell`` over ``updates`` updates of ``n`` rollouts on a
+    multi-modal reward, after 8 untimed updates (the reuse buffer full, the step-size path running).
+    pycma's ``tell`` is timed on the same rewards at population ``n``."""
     from trainers.strategies import make_strategy
 
-    strategy = make_strategy("dreps", policy.mean, policy.cov, seed=0, n_reuse=0)
-    return strategy.tell(thetas, rewards)
+    rng = np.random.default_rng(0)
+    optima = rng.normal(scale=1.5, size=(3, dim))
+    strategy = make_strategy(name, np.zeros(dim), np.eye(dim), seed=0, **(params or {}))
+    if name == "cmaes":
+        strategy = make_strategy(name, np.zeros(dim), np.eye(dim), seed=0, popsize=n, **(params or {}))
+    times = []
+    for update in range(8 + updates):
+        thetas = strategy.ask(n)
+        rewards = -np.min(np.linalg.norm(thetas[:, None] - optima[None], axis=2), axis=1)
+        start = time.perf_counter()
+        strategy.tell(thetas, rewards)
+        if update >= 8:
+            times.append(time.perf_counter() - start)
+    return float(np.median(times))
 
 
 if __name__ == "__main__":

@@ -24,9 +24,9 @@ threshold: -1.0       # success threshold on the reward of the policy mean
 strategies:
   reps:   {epsilon: 0.5, n_reuse: 200}
   # nDREPS: 3 repulsive clusters, no attractor
-  ndreps: {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 3, n_high: 0}
+  ndreps: {}           # the defaults: up to 3 repulsive clusters, no attractor, reuse 4N
   # DREPS: up to 4 repulsive clusters (chosen by the 2-means), 1 attractive
-  dreps:  {epsilon: 0.5, n_reuse: 200, xi: 5.0, chi: 1.0, n_low: 4, n_high: 1}
+  dreps:  {}           # the defaults: epsilon 0.5, xi 5, chi 2 epsilon, up to 4 repulsive + 1 attractive clusters, reuse 4N
   # Baselines on the same env id, rollout budget and seeds; compare runs the SB3 agents only with
   # --with-sb3 or --strategy NAME
   cmaes:  {}          # pycma, default population 4 + 3 ln D (popsize: N for N), sigma0 and shape from init_std

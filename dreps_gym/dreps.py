@@ -284,10 +284,17 @@ class _Batch:
 
 
 def _prepare(
-    thetas: np.ndarray, rewards: np.ndarray, policy: Gaussian, epsilon: float, log_sampling: object
+    thetas: np.ndarray,
+    rewards: np.ndarray,
+    policy: Gaussian,
+    epsilon: float,
+    log_sampling: object,
+    log_policy: np.ndarray | None = None,
 ) -> _Batch:
     """A :class:`_Batch` from validated samples (``log_sampling`` is checked here; None: the policy)."""
-    log_q = within_reach(policy, thetas)
+    if log_policy is not None:
+        log_policy = check_log_ratio(log_policy, rewards.size, "log_policy")
+    log_q = within_reach(policy, thetas, log_policy)
     log_p = check_log_ratio(log_sampling, rewards.size, "log_sampling")
     log_p = log_q if log_p is None else log_p
     scaled, _, scale = normalise_rewards(rewards)
@@ -586,8 +593,12 @@ def update_policy(
     max_backtracks: int = MAX_BACKTRACKS,
     fit_rule: FitRule = PAPER_FIT,
     noise_margin: bool = False,
+    log_policy: np.ndarray | None = None,
 ) -> tuple[Gaussian, dict[str, Any]]:
     """One REPS/DREPS policy update with the KL guard; returns ``(new policy, info)``.
+
+    ``log_policy``: ``policy.logpdf(thetas)`` when the caller already has it (a strategy that keeps the
+    log-densities of its reuse buffer), saving one density evaluation of every sample.
 
     ``noise_margin``: the clusters' KL bounds ξ and χ are raised, per cluster, by the KL that sampling
     noise alone puts between the policy and a cluster fitted to ``n_eff`` of its samples,
@@ -617,7 +628,7 @@ def update_policy(
     bound = epsilon * (1.0 + check_non_negative(kl_tolerance, "kl_tolerance"))
     max_backtracks = check_count(max_backtracks, "max_backtracks")
     nu_floor = split_nu_min(nu_min, low, nu_split)
-    batch = _prepare(thetas, rewards, policy, epsilon, log_sampling)
+    batch = _prepare(thetas, rewards, policy, epsilon, log_sampling, log_policy)
     clusters = _Clusters.of(batch, low, high)
     xis: float | np.ndarray = xi + cluster_noise_margins(low, policy.dim) if noise_margin else xi
     chis: float | np.ndarray = chi + cluster_noise_margins(high, policy.dim) if noise_margin else chi

@@ -164,8 +164,8 @@ class Gaussian:
         if X.ndim != 2 or X.shape[1] != self.dim:
             raise ValueError(f"X must have shape (n, {self.dim}) or ({self.dim},), got {np.shape(X)}")
         centred = X - self.mean
-        if self._var is not None:
-            return (centred * centred / self._var).sum(axis=1)
+        if self._var is not None:  # a matrix-vector product: one pass, no (n, D) temporary but centred
+            return np.square(centred, out=centred) @ (1.0 / self._var)
         white = solve_lower(self._chol, centred.T)
         return (white * white).sum(axis=0)
 
@@ -286,13 +286,15 @@ def resolution_floor(mean: np.ndarray) -> float:
     return mean.size * (RESOLUTION_FACTOR * spacing) ** 2
 
 
-def within_reach(policy: Gaussian, thetas: np.ndarray) -> np.ndarray:
+def within_reach(policy: Gaussian, thetas: np.ndarray, log_density: np.ndarray | None = None) -> np.ndarray:
     """``policy.logpdf(thetas)``, refusing rows too far from the policy for float64.
 
     A row whose squared Mahalanobis distance overflows has log-density −inf: no weight, dual or fit
-    can be computed from it, so it is refused with a ``ValueError`` naming ``thetas``.
+    can be computed from it, so it is refused with a ``ValueError`` naming ``thetas``. A caller that
+    already has the log-densities passes them as ``log_density`` (they are checked the same way).
     """
-    log_density = policy.logpdf(thetas)
+    if log_density is None:
+        log_density = policy.logpdf(thetas)
     if not all_finite(log_density):
         rows = np.flatnonzero(~np.isfinite(log_density))
         raise ValueError(

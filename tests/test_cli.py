@@ -23,6 +23,7 @@ from trainers.experiments.config import (
     load_config,
     validate_config,
 )
+from trainers.strategies import make_strategy
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY: dict[str, Any] = {
@@ -188,10 +189,14 @@ def test_multimodal_config_has_the_paper_settings() -> None:
     assert cfg["env"]["id"] == "dreps_gym/Multimodal2D-v0"
     assert (cfg["n_rollouts"], cfg["updates"], cfg["total_timesteps"]) == (100, 40, 4000)
     assert {"reps", "ndreps", "dreps"} <= set(cfg["strategies"])  # plus the baselines (issue 6)
-    for name in ("reps", "ndreps", "dreps"):
-        assert cfg["strategies"][name]["epsilon"] == 0.5 and cfg["strategies"][name]["n_reuse"] == 400
-    assert cfg["strategies"]["ndreps"]["n_low"] == 3 and cfg["strategies"]["ndreps"]["n_high"] == 0
-    assert cfg["strategies"]["dreps"]["n_low"] == 4 and cfg["strategies"]["dreps"]["n_high"] == 1
+    built = {
+        name: make_strategy(name, np.zeros(2), np.eye(2), **cfg["strategies"][name])
+        for name in ("reps", "ndreps", "dreps")
+    }  # the DREPS entries are the library's defaults: what a user gets
+    for strategy in built.values():
+        assert strategy.params["epsilon"] == 0.5 and strategy._n_reuse(100) == 400  # type: ignore[attr-defined]
+    assert built["ndreps"].params["n_low"] == 3 and built["ndreps"].params["n_high"] == 0
+    assert built["dreps"].params["n_low"] == 4 and built["dreps"].params["n_high"] == 1
 
 
 @pytest.mark.parametrize(

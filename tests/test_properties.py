@@ -15,6 +15,7 @@ from collections import Counter
 from typing import Any
 
 import numpy as np
+import pytest
 
 from trainers.strategies import make_strategy
 
@@ -143,3 +144,42 @@ def test_ten_thousand_hostile_updates() -> None:
     assert counts["non_finite"] == counts["non_pd"] == 0
     assert counts["kl_over_bound"] == counts["reported_kl_over_bound"] == 0
     assert counts["invalid_calls_refused"] >= 250
+
+
+#: Unbounded rewards: a slope that never ends, and one that grows exponentially until float64 saturates.
+UNBOUNDED = {
+    "linear": lambda thetas: thetas.sum(axis=1),
+    "exponential": lambda thetas: np.exp(np.clip(thetas.sum(axis=1), -700.0, 700.0)),
+}
+UNBOUNDED_STRATEGIES = (
+    ("dreps", {}),
+    ("ndreps", {}),
+    ("dreps", {"epsilon": 3.0}),
+    ("reps", {"variant": "improved", "restarts": 20}),
+)
+
+
+@pytest.mark.parametrize("reward", sorted(UNBOUNDED))
+@pytest.mark.parametrize(("name", "params"), UNBOUNDED_STRATEGIES)
+def test_unbounded_rewards_keep_a_finite_pd_policy_for_3000_updates(
+    reward: str, name: str, params: dict[str, Any]
+) -> None:
+    """The step-size path widens the distribution on an endless slope; the tolupsigma cap stops the run
+    (restarting it while restarts are left) long before any number leaves float64."""
+    strategy = make_strategy(name, np.zeros(2), np.eye(2), seed=3, **params)
+    bound = strategy.params["epsilon"] * (1.0 + strategy.params["kl_tolerance"])
+    stops = Counter()
+    for _ in range(3000):
+        old_mean, old_cov = strategy.mean, strategy.cov
+        thetas = strategy.ask(20)
+        info = strategy.tell(thetas, UNBOUNDED[reward](thetas))
+        assert np.isfinite(strategy.mean).all() and np.isfinite(strategy.cov).all()
+        assert np.linalg.eigvalsh(strategy.cov)[0] > 0.0
+        stops[info.get("stop") or ""] += 1
+        if not info.get("restarted"):  # a restart jumps back to the initial distribution by design
+            assert eig_kl(strategy.mean, strategy.cov, old_mean, old_cov) <= bound * (1.0 + 1e-7) + 1e-12
+            assert info["kl"] <= bound
+    if reward == "linear":  # the slope never ends: the cap stopped the run (or restarted it)
+        assert stops["tolupsigma"] >= 1 and set(stops) <= {"", "tolupsigma"}
+        assert strategy.stopped or strategy.restarts_done == stops["tolupsigma"]
+        assert np.sqrt(np.linalg.eigvalsh(strategy.cov)[-1]) <= 1e21

@@ -128,7 +128,8 @@ def test_memory_repulsors_get_their_own_share_of_nu_min() -> None:
         for _ in range(5):
             thetas = strategy.policy.sample(40, rng)
             rewards = sphere(thetas)
-            _, info = strategy._update(thetas, rewards, strategy.policy.logpdf(thetas))  # type: ignore[attr-defined]
+            log_q = strategy.policy.logpdf(thetas)
+            _, info = strategy._update(thetas, rewards, log_q, log_q)  # type: ignore[attr-defined]
             assert len(info["clusters_memory"]) == kept == 2
             if info["guard"] in ("none", "backtrack"):
                 memory_nu = info["nu"][-kept:] / np.ptp(rewards)

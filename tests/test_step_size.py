@@ -177,3 +177,32 @@ def test_a_file_saved_before_step_size_adaptation_resumes_without_it(tmp_path: P
         DREPS.load(
             _edited(tmp_path / "new.zip", tmp_path / "bad.zip", strategy__step_size_path=np.full(2, np.nan))
         )
+
+
+def test_an_unbounded_reward_stops_the_run_at_the_step_size_cap(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """``reward = θ.sum()``: the path widens the distribution without end (it once reached std 8e151 and
+    then a non-finite covariance). The cap (pycma's tolupsigma, 1e20 × the initial std) stops the run
+    with a finite PD policy, says so in ``info``, the log and ``stopped``, and later tells learn nothing."""
+    from trainers.strategies.restarts import TOLUPSIGMA
+
+    strategy = make_strategy("dreps", np.zeros(2), np.eye(2), seed=0)
+    with caplog.at_level("WARNING", logger="trainers.strategies.restarts"):
+        for _ in range(3000):
+            thetas = strategy.ask(20)
+            info = strategy.tell(thetas, thetas.sum(axis=1))
+            if info.get("stopped"):
+                break
+    assert info["stop"] == "tolupsigma" and strategy.stopped and strategy.n_updates < 1000
+    assert "tolupsigma" in caplog.text and "stopped" in caplog.text
+    std = np.sqrt(np.linalg.eigvalsh(strategy.cov))
+    assert np.all(np.isfinite(strategy.mean)) and std[0] > 0 and TOLUPSIGMA < std[-1] < 10 * TOLUPSIGMA
+    frozen = strategy.policy
+    thetas = strategy.ask(20)
+    later = strategy.tell(thetas, thetas.sum(axis=1))
+    assert later["stopped"] and later["kl"] == 0.0 and strategy.policy is frozen
+    model = DREPS(gym.make(MULTIMODAL), n_rollouts=20, seed=0)
+    model.strategy = strategy
+    model.save(tmp_path / "stopped.zip")
+    assert DREPS.load(tmp_path / "stopped.zip", env=gym.make(MULTIMODAL)).strategy.stopped

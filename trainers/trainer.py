@@ -86,6 +86,10 @@ GUARD_CODES: dict[str, int] = {
 }
 
 #: Strategy-info keys logged as ``train/<key>`` when the strategy reports them.
+#: Rollouts per update when ``n_rollouts`` is not given: the REPS family does best with small batches
+#: (docs/benchmarks.md: N = 20 is the best or within 10 % of it on the BBOB groups and the paper's tasks at
+#: D = 2–20, with 4N reused rollouts; bbob-largescale at D = 40–80 in docs/algorithm.md).
+DEFAULT_ROLLOUTS = 20
 _TRAIN_TAGS = {
     key: f"train/{key}"
     for key in ("kl", "eta", "nu", "omega", "n_low", "n_high", "entropy", "ess", "step_size_factor")
@@ -129,7 +133,7 @@ class EpisodicTrainer(TrainerPersistence):
         self,
         env: GymLike | None,
         strategy: Any = "dreps",
-        n_rollouts: int = 100,
+        n_rollouts: int = DEFAULT_ROLLOUTS,
         init_mean: Any = None,
         init_std: Any = 1.0,
         tensorboard_log: str | None = None,
@@ -469,6 +473,8 @@ class EpisodicTrainer(TrainerPersistence):
             log.record("train/kl", self._kl_to(old_mean, old_cov))
         if "guard" in info:
             log.record("train/guard", GUARD_CODES.get(str(info["guard"]), -1))
+        if "stopped" in info:  # the strategy's own stop (IPOP exhausted, the step-size cap): 1 from then on
+            log.record("train/stopped", int(bool(info["stopped"])))
         elapsed = max((time.time_ns() - self.start_time) / 1e9, 1e-12)
         log.record("time/fps", int((self.num_timesteps - self._num_timesteps_at_start) / elapsed))
         log.record("time/update_ms", update_ms)
@@ -548,7 +554,7 @@ class REPS(EpisodicTrainer):
 
     _fixed_strategy = "reps"
 
-    def __init__(self, env: GymLike | None, n_rollouts: int = 100, **kwargs: Any) -> None:
+    def __init__(self, env: GymLike | None, n_rollouts: int = DEFAULT_ROLLOUTS, **kwargs: Any) -> None:
         reject_strategy_kwarg(type(self).__name__, kwargs)
         super().__init__(env, n_rollouts=n_rollouts, **kwargs)
 
@@ -558,7 +564,7 @@ class NDREPS(EpisodicTrainer):
 
     _fixed_strategy = "ndreps"
 
-    def __init__(self, env: GymLike | None, n_rollouts: int = 100, **kwargs: Any) -> None:
+    def __init__(self, env: GymLike | None, n_rollouts: int = DEFAULT_ROLLOUTS, **kwargs: Any) -> None:
         reject_strategy_kwarg(type(self).__name__, kwargs)
         super().__init__(env, n_rollouts=n_rollouts, **kwargs)
 
@@ -572,6 +578,6 @@ class DREPS(EpisodicTrainer):
 
     _fixed_strategy = "dreps"
 
-    def __init__(self, env: GymLike | None, n_rollouts: int = 100, **kwargs: Any) -> None:
+    def __init__(self, env: GymLike | None, n_rollouts: int = DEFAULT_ROLLOUTS, **kwargs: Any) -> None:
         reject_strategy_kwarg(type(self).__name__, kwargs)
         super().__init__(env, n_rollouts=n_rollouts, **kwargs)

@@ -121,7 +121,7 @@ class DREPS(REPS):
         return [shape.moved(g.mean) for g, _ in self._optima[-count:]]
 
     def _update(
-        self, thetas: np.ndarray, rewards: np.ndarray, log_sampling: np.ndarray
+        self, thetas: np.ndarray, rewards: np.ndarray, log_sampling: np.ndarray, log_policy: np.ndarray
     ) -> tuple[Gaussian, dict[str, Any]]:
         p = self.params
         low, high = cluster_samples(
@@ -158,6 +158,7 @@ class DREPS(REPS):
             max_backtracks=p["max_backtracks"],
             fit_rule=self.fit_rule,
             noise_margin=self._setting("noise_margin"),
+            log_policy=log_policy,
         )
         info["clusters_low"] = [(g.mean, g.cov) for g in low]
         info["clusters_high"] = [(g.mean, g.cov) for g in high]
