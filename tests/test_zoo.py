@@ -84,7 +84,7 @@ def test_the_fallback_rule_reads_the_action_bounds_and_the_observation_scale() -
     assert row["policy"] == "linear" and row["normalize_observations"] is True
     assert row["n_rollouts"] == 10 and row["episodes"] == 1000 and row["threshold"] == 90.0
     assert row["init_std"] == pytest.approx(0.5 * 1.0 / math.sqrt(3), rel=1e-2)
-    assert all(row[name] == {"n_reuse": 30} for name in ("dreps", "reps"))
+    assert row["reps"] == {"n_reuse": 40} and "dreps" not in row  # DREPS keeps its own reuse (4N)
     # Pendulum: actions in [-2, 2] (h = 2), angular velocity up to 8: the raw scale shrinks the spread
     pendulum = fallback_row("Pendulum-v1")
     assert pendulum["init_std"] < 0.5 * 2.0 / math.sqrt(4)

@@ -23,8 +23,8 @@ Pendulum-v1:
   init_std: 1.0
   episodes: 300
   threshold: null          # no spec threshold; a linear policy cannot swing up (about -1,050 at best)
-  dreps: {n_reuse: 30}
-  reps: {n_reuse: 30}
+  dreps: {}                # DREPS' defaults (reuse 4N)
+  reps: {n_reuse: 40}      # 4N as DREPS (REPS' own default is the paper's 400)
   ars: {}
 
 MountainCarContinuous-v0:
@@ -35,8 +35,8 @@ MountainCarContinuous-v0:
   init_std: 1.0
   episodes: 150
   threshold: 90.0
-  dreps: {n_reuse: 30}
-  reps: {n_reuse: 30}
+  dreps: {}                # DREPS' defaults (reuse 4N)
+  reps: {n_reuse: 40}      # 4N as DREPS (REPS' own default is the paper's 400)
   ars: {}
 
 InvertedPendulum-v5:
@@ -47,8 +47,8 @@ InvertedPendulum-v5:
   init_std: 0.5
   episodes: 300
   threshold: 950.0
-  dreps: {n_reuse: 30}
-  reps: {n_reuse: 30}
+  dreps: {}                # DREPS' defaults (reuse 4N)
+  reps: {n_reuse: 40}      # 4N as DREPS (REPS' own default is the paper's 400)
   ars: {}
 
 InvertedDoublePendulum-v5:
@@ -57,10 +57,10 @@ InvertedDoublePendulum-v5:
   n_episodes: 1
   n_rollouts: 10
   init_std: 0.5
-  episodes: 1000
+  episodes: 500
   threshold: 9100.0
-  dreps: {n_reuse: 30}
-  reps: {n_reuse: 30}
+  dreps: {}                # DREPS' defaults (reuse 4N)
+  reps: {n_reuse: 40}      # 4N as DREPS (REPS' own default is the paper's 400)
   ars: {}
 
 Reacher-v5:
@@ -71,8 +71,8 @@ Reacher-v5:
   init_std: 0.3
   episodes: 2000
   threshold: -3.75
-  dreps: {n_reuse: 48}
-  reps: {n_reuse: 48}
+  dreps: {}                # DREPS' defaults (reuse 4N)
+  reps: {n_reuse: 64}      # 4N as DREPS (REPS' own default is the paper's 400)
   ars: {}
 
 Swimmer-v5:
@@ -81,10 +81,10 @@ Swimmer-v5:
   n_episodes: 1
   n_rollouts: 20
   init_std: 1.0
-  episodes: 1000
+  episodes: 500
   threshold: 325.0
-  dreps: {n_reuse: 60}
-  reps: {n_reuse: 60}
+  dreps: {}                # DREPS' defaults (reuse 4N)
+  reps: {n_reuse: 80}      # 4N as DREPS (REPS' own default is the paper's 400)
   ars: {n_delta: 1, n_top: 1, learning_rate: 0.02, delta_std: 0.01}
 
 Hopper-v5:
@@ -93,10 +93,10 @@ Hopper-v5:
   n_episodes: 1
   n_rollouts: 16
   init_std: 0.1
-  episodes: 3000
+  episodes: 2000
   threshold: 3120.0
-  dreps: {n_reuse: 48}
-  reps: {n_reuse: 48}
+  dreps: {}                # DREPS' defaults (reuse 4N)
+  reps: {n_reuse: 64}      # 4N as DREPS (REPS' own default is the paper's 400)
   ars: {n_delta: 8, n_top: 4, learning_rate: 0.01, delta_std: 0.025, alive_bonus_offset: -1}
 
 HalfCheetah-v5:
@@ -107,8 +107,8 @@ HalfCheetah-v5:
   init_std: 0.1
   episodes: 2000
   threshold: 3430.0
-  dreps: {n_reuse: 60}
-  reps: {n_reuse: 60}
+  dreps: {}                # DREPS' defaults (reuse 4N)
+  reps: {n_reuse: 80}      # 4N as DREPS (REPS' own default is the paper's 400)
   ars: {n_delta: 32, n_top: 4, learning_rate: 0.02, delta_std: 0.03}
 
 Walker2d-v5:
@@ -117,10 +117,10 @@ Walker2d-v5:
   n_episodes: 1
   n_rollouts: 20
   init_std: 0.1
-  episodes: 2000
+  episodes: 1000
   threshold: 4390.0
-  dreps: {n_reuse: 60}
-  reps: {n_reuse: 60}
+  dreps: {}                # DREPS' defaults (reuse 4N)
+  reps: {n_reuse: 80}      # 4N as DREPS (REPS' own default is the paper's 400)
   ars: {n_delta: 40, n_top: 30, learning_rate: 0.03, delta_std: 0.025, alive_bonus_offset: -1}
 
 LunarLanderContinuous-v3:   # needs Box2D: pip install "dreps-gym[box2d]"
@@ -129,8 +129,8 @@ LunarLanderContinuous-v3:   # needs Box2D: pip install "dreps-gym[box2d]"
   n_episodes: 1
   n_rollouts: 16
   init_std: 0.5
-  episodes: 2000
+  episodes: 1000
   threshold: 200.0
-  dreps: {n_reuse: 48}
-  reps: {n_reuse: 48}
+  dreps: {}                # DREPS' defaults (reuse 4N)
+  reps: {n_reuse: 64}      # 4N as DREPS (REPS' own default is the paper's 400)
   ars: {}

@@ -9,8 +9,8 @@ and ``--params key:value`` overrides into a validated config of :mod:`trainers.e
 An id that is not in the table gets :func:`fallback_row`, a rule that reads the env's spaces:
 
 * the linear policy on normalised observations (ARS V2), one episode per θ;
-* ``N = max(10, 4 + ⌊3 ln D⌋)`` θ per update (CMA-ES' population rule; D = a·(o + 1) parameters) and
-  ``n_reuse = 3N`` for the REPS family;
+* ``N = max(10, 4 + ⌊3 ln D⌋)`` θ per update (CMA-ES' population rule; D = a·(o + 1) parameters);
+  DREPS and nDREPS keep their own reuse (4N), REPS gets ``n_reuse = 4N`` too (its default is the paper's);
 * ``init_std = 0.5 · h / (√(o + 1) · max(1, s))``: ``h`` is the median half-width of the action box, so with
   unit-scale inputs the initial actions spread over about half the action range; ``s`` is the root mean
   square of the raw observations over a probe episode of random actions: the first batch sees raw
@@ -171,7 +171,6 @@ def fallback_row(env_id: str, seed: int = 0) -> dict[str, Any]:
     dim = n_act * (n_obs + 1)
     n_rollouts = max(10, 4 + int(3 * math.log(dim)))
     init_std = 0.5 * half / (math.sqrt(n_obs + 1) * max(1.0, obs_scale))
-    reuse = {"n_reuse": 3 * n_rollouts}
     return {
         "policy": "linear",
         "normalize_observations": True,
@@ -180,7 +179,7 @@ def fallback_row(env_id: str, seed: int = 0) -> dict[str, Any]:
         "init_std": float(f"{init_std:.3g}"),
         "episodes": 100 * n_rollouts,
         "threshold": None if threshold is None else float(threshold),
-        **{name: dict(reuse) for name in ("dreps", "ndreps", "reps")},
+        "reps": {"n_reuse": 4 * n_rollouts},
     }
 
 
