@@ -172,3 +172,15 @@ def test_the_2d_picture_shows_the_task_at_its_scale_and_zooms_onto_a_small_polic
     replay_module.draw_landscape_2d(env, np.zeros(2), np.eye(2), thetas, {}, "wide")
     assert len(seen["frames"]) == 1  # no inset for a policy one can see
     env.close()
+
+
+def test_replay_writes_a_caption_of_what_it_filmed(tmp_path: Path) -> None:
+    model = _wrapped_model(tmp_path, "InvertedPendulum-v5", learn=10)
+    caption = tmp_path / "watch" / "ip.md"
+    result = replay(model, out=tmp_path / "ip.gif", n_frames=3, n_episodes=2, summary=caption, verbose=False)
+    text = caption.read_text(encoding="utf-8")
+    assert text.startswith("`dreps_gym/Episodic-v0`, policy mean: return ") and "seeds 0–1" in text
+    assert f"{result['mean']['reward']:.4g}" in text
+    bottles = _saved_model(tmp_path, "dreps_gym/WamBottles-v0", "b", backend="kinematic")
+    replay(bottles, out=tmp_path / "b.gif", n_frames=2, size=(32, 24), summary=caption, verbose=False)
+    assert "bottles down 2" in caption.read_text(encoding="utf-8")

@@ -58,6 +58,7 @@ def replay(
     size: tuple[int, int] | None = None,
     verbose: bool = True,
     n_episodes: int = 1,
+    summary: str | Path | None = None,
 ) -> dict[str, Any]:
     """Replay a model saved by ``EpisodicTrainer.save``; return (and print) what its policy does.
 
@@ -71,6 +72,7 @@ def replay(
         ``render_fps``, slowed by the thinning so the film runs in real time, at most 50).
     :param n_episodes: Gymnasium envs: episodes of the policy mean (seeds ``seed``, ``seed + 1``, ...); the
         first one is filmed.
+    :param summary: also write the policy mean's result as one Markdown line (a README caption) here.
     :returns: ``{"env_id", "env_kwargs", "mean": {reward and info}, "samples": [...], "out", "frames"}``
         plus, for Gymnasium envs, ``"episodes"`` (return and length of each).
     """
@@ -94,6 +96,9 @@ def replay(
     else:
         result = _replay_gym(model_path, env_id, kwargs, what)
     result["out"] = str(what.path)
+    if summary is not None:
+        Path(summary).parent.mkdir(parents=True, exist_ok=True)
+        Path(summary).write_text(format_summary(result) + "\n", encoding="utf-8")
     if verbose:
         print(format_result(result))
     return result
@@ -260,6 +265,25 @@ def format_result(result: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def format_summary(result: Mapping[str, Any]) -> str:
+    """One Markdown line: what the policy mean did (a caption written by the command that filmed it)."""
+    mean, episodes = result["mean"], result.get("episodes") or []
+    if len(episodes) > 1:
+        seed = result.get("seed", 0)
+        what = (
+            f"return {mean['reward']:.4g} ± {mean['reward_std']:.3g} (std over {len(episodes)} episodes, "
+            f"seeds {seed}–{seed + len(episodes) - 1}), filmed episode: length {mean['length']}"
+        )
+    else:
+        what = ", ".join(
+            f"{key.replace('_', ' ')} {value:.4g}"
+            if isinstance(value, float)
+            else f"{key.replace('_', ' ')} {value}"
+            for key, value in mean.items()
+        )
+    return f"`{result['env_id']}`, policy mean: {what}"
+
+
 def _output_path(model_path: str | Path, out: str | Path | None, env_id: str) -> Path:
     suffixes = (".png",) if env_id in PICTURE_IDS else VIDEO_SUFFIXES
     if out is None:
@@ -407,6 +431,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="WIDTHxHEIGHT of the frames (WAM tasks: 160x120; Gymnasium envs: fitted into 320x320)",
     )
     parser.add_argument("--env", help="the task's Gymnasium id, if the model file does not tell")
+    parser.add_argument("--summary", help="also write the policy mean's result as one Markdown line here")
 
 
 def parse_size(text: str | None) -> tuple[int, int] | None:
@@ -432,5 +457,6 @@ def run(args: argparse.Namespace) -> int:
         n_frames=args.frames,
         size=parse_size(args.size),
         n_episodes=args.n_episodes,
+        summary=args.summary,
     )
     return 0
