@@ -79,10 +79,27 @@ def _rendering_copy(env: EpisodicWrapper, size: tuple[int, int] | None) -> gym.E
     kwargs: dict[str, Any] = {**spec.kwargs, **env.env_kwargs, "render_mode": "rgb_array"}
     if size is not None:
         try:
-            return gym.make(spec.id, width=int(size[0]), height=int(size[1]), **kwargs)
+            copy = gym.make(spec.id, width=int(size[0]), height=int(size[1]), **kwargs)
+            kwargs.update(width=int(size[0]), height=int(size[1]))
         except TypeError:  # the env draws at its own size; the caller resizes
-            pass
-    return gym.make(spec.id, **kwargs)
+            copy = gym.make(spec.id, **kwargs)
+    else:
+        copy = gym.make(spec.id, **kwargs)
+    if _has_camera(copy, TRACKING_CAMERA) and "camera_name" not in kwargs and "camera_id" not in kwargs:
+        copy.close()  # the locomotion tasks walk out of the free camera's view: follow them
+        copy = gym.make(spec.id, camera_name=TRACKING_CAMERA, **kwargs)
+    return copy
+
+
+#: The camera Gymnasium's MuJoCo locomotion models define to follow the body (Swimmer, Hopper, ...).
+TRACKING_CAMERA = "track"
+
+
+def _has_camera(env: gym.Env, name: str) -> bool:
+    """True if the env is a MuJoCo env whose model has a camera called ``name``."""
+    model = getattr(env.unwrapped, "model", None)
+    n_cameras = getattr(model, "ncam", 0)
+    return any(model.camera(k).name == name for k in range(n_cameras)) if n_cameras else False
 
 
 def _frame(env: gym.Env) -> np.ndarray:

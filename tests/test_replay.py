@@ -179,7 +179,8 @@ def test_replay_writes_a_caption_of_what_it_filmed(tmp_path: Path) -> None:
     caption = tmp_path / "watch" / "ip.md"
     result = replay(model, out=tmp_path / "ip.gif", n_frames=3, n_episodes=2, summary=caption, verbose=False)
     text = caption.read_text(encoding="utf-8")
-    assert text.startswith("`dreps_gym/Episodic-v0`, policy mean: return ") and "seeds 0–1" in text
+    assert text.startswith("`InvertedPendulum-v5` (episodic wrapper), policy mean: return ")
+    assert "seeds 0–1" in text
     assert f"{result['mean']['reward']:.4g}" in text
     bottles = _saved_model(tmp_path, "dreps_gym/WamBottles-v0", "b", backend="kinematic")
     replay(bottles, out=tmp_path / "b.gif", n_frames=2, size=(32, 24), summary=caption, verbose=False)

@@ -281,7 +281,9 @@ def format_summary(result: Mapping[str, Any]) -> str:
             else f"{key.replace('_', ' ')} {value}"
             for key, value in mean.items()
         )
-    return f"`{result['env_id']}`, policy mean: {what}"
+    inner = dict(result["env_kwargs"]).get("env_id")  # a wrapped Gymnasium env: name the env itself
+    name = f"`{inner}` (episodic wrapper)" if inner else f"`{result['env_id']}`"
+    return f"{name}, policy mean: {what}"
 
 
 def _output_path(model_path: str | Path, out: str | Path | None, env_id: str) -> Path:
