@@ -6,7 +6,7 @@ Multimodal2D evaluation. Targets: the core DREPS update ≤ 2 ms, REPS ≤ 0.5 m
 10 independent batches), ≥ 10⁶ θ/s; the default ``tell`` ≤ 2 × pycma's at N = 50, D = 20 and ≤ 20 ms at
 D = 300. The paper's clustering alone took 0.52 s in MATLAB; its ratio to ours is printed.
 
-    python benchmarks/bench_speed.py
+    python benchmarks/bench_speed.py [--out docs/results/speed/core.md]
 """
 
 from __future__ import annotations
@@ -18,12 +18,13 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
+import argparse
 import time
 from collections import Counter
 from functools import partial
 
 import numpy as np
-from timing import call_times, median_time
+from timing import call_times, median_time, out_argument, report
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.adaptation import PAPER_FIT, FitRule
@@ -129,4 +130,9 @@ def _steady_tell(name: str, dim: int, params: dict | None = None, n: int = 50, u
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    out_argument(parser)
+    with report(parser.parse_args().out):
+        main()

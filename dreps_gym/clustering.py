@@ -1,4 +1,4 @@
-"""Finding the bad (and best) rollouts: the paper's Algorithm 1 as DESIGN §6 resolves it.
+"""Finding the bad (and best) rollouts: the paper's Algorithm 1 as ``docs/theory.md`` resolves it.
 
 Each sample becomes the feature ``[θ_k − μ, f(x_k)]`` where ``f`` rescales a per-sample value to the
 policy's spread (eq. 4). Clustering these with k-means, averaging ``f`` per cluster and splitting the
@@ -230,11 +230,12 @@ def select_clusters(
     sizes = np.bincount(labels, minlength=n_found)
     cluster_means = np.bincount(labels, weights=transformed, minlength=n_found) / sizes
     candidates = two_means_upper(cluster_means) if selection == "two-means" else np.arange(n_found)
-    candidates = [int(c) for c in candidates if sizes[c] >= MIN_MEMBERS]
-    candidates.sort(key=lambda c: (-cluster_means[c], c))
+    kept = sorted(
+        (int(c) for c in candidates if sizes[c] >= MIN_MEMBERS), key=lambda c: (-cluster_means[c], c)
+    )
     return [
         _fit_cluster(thetas, rewards, transformed, np.flatnonzero(labels == c), policy, shrinkage)
-        for c in candidates[:n_max]
+        for c in kept[:n_max]
     ]
 
 

@@ -13,6 +13,8 @@ built only when asked for (plotting, saving), never on the update path.
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import numpy as np
 
 from dreps_gym.numerics import (
@@ -32,6 +34,7 @@ DEFAULT_EIG_FLOOR = 1e-10
 #: √D): then rounding the mean to float64 moves it by at most 1/RESOLUTION_FACTOR standard deviations,
 #: which costs KL ≤ ½·RESOLUTION_FACTOR⁻² = 5e-9 — so a converged policy can still satisfy a KL bound.
 RESOLUTION_FACTOR = 1e4
+_G = TypeVar("_G", bound="Gaussian")
 
 
 class Gaussian:
@@ -47,7 +50,7 @@ class Gaussian:
         self._assign(mean_arr, cov_arr)
 
     @classmethod
-    def diagonal(cls, mean: np.ndarray, variances: np.ndarray) -> Gaussian:
+    def diagonal(cls: type[_G], mean: np.ndarray, variances: np.ndarray) -> _G:
         """N(mean, diag(variances)), stored as its D variances (every variance finite and > 0)."""
         mean_arr = as_vector(mean, "mean")
         var_arr = as_vector(variances, "variances", mean_arr.size)
@@ -56,7 +59,7 @@ class Gaussian:
         return cls._from_variances(mean_arr, var_arr)
 
     @classmethod
-    def _from_variances(cls, mean: np.ndarray, variances: np.ndarray) -> Gaussian:
+    def _from_variances(cls: type[_G], mean: np.ndarray, variances: np.ndarray) -> _G:
         """A diagonal Gaussian from float64 arrays the core computed itself (variances > 0, finite)."""
         instance = cls.__new__(cls)
         for arr in (mean, variances):
@@ -67,7 +70,7 @@ class Gaussian:
         return instance
 
     @classmethod
-    def _from_arrays(cls, mean: np.ndarray, cov: np.ndarray, chol: np.ndarray | None = None) -> Gaussian:
+    def _from_arrays(cls: type[_G], mean: np.ndarray, cov: np.ndarray, chol: np.ndarray | None = None) -> _G:
         """A Gaussian from float64 arrays the core computed itself, skipping the input checks.
 
         The updates build several Gaussians each and the checks would cost more than the maths; a
@@ -295,6 +298,7 @@ def within_reach(policy: Gaussian, thetas: np.ndarray, log_density: np.ndarray |
     """
     if log_density is None:
         log_density = policy.logpdf(thetas)
+    log_density = np.asarray(log_density)
     if not all_finite(log_density):
         rows = np.flatnonzero(~np.isfinite(log_density))
         raise ValueError(

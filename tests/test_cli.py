@@ -114,7 +114,7 @@ def test_help_explains_commands_and_config() -> None:
     for name in ("reps", "ndreps", "dreps", "cmaes", "random", "ppo", "sac"):
         assert name in result.stdout and name in train_help
     compare_help = " ".join(run_cli("compare", "--help").stdout.split())
-    for text in ("--with-sb3", "--job-timeout", "--resume", "--overwrite", "-1 = all cores", "over an hour"):
+    for text in ("--with-sb3", "--job-timeout", "--resume", "--overwrite", "-1 = all cores", "headline.md"):
         assert text in compare_help
     version = run_cli("--version")
     assert version.returncode == 0 and version.stdout.startswith("dreps-gym 0.")
@@ -180,7 +180,7 @@ def test_every_shipped_config_is_valid() -> None:
     known = set(known_strategies())
     for path in configs:
         names = set(yaml.safe_load(path.read_text(encoding="utf-8")).get("strategies") or {})
-        if path.name == "multimodal2d.yaml" or names <= known:  # baselines need their runner (issue 6)
+        if path.name == "multimodal2d.yaml" or names <= known:  # baselines need their runner
             load_config(path)
 
 
@@ -188,7 +188,7 @@ def test_multimodal_config_has_the_paper_settings() -> None:
     cfg = load_config(ROOT / "configs" / "multimodal2d.yaml")
     assert cfg["env"]["id"] == "dreps_gym/Multimodal2D-v0"
     assert (cfg["n_rollouts"], cfg["updates"], cfg["total_timesteps"]) == (100, 40, 4000)
-    assert {"reps", "ndreps", "dreps"} <= set(cfg["strategies"])  # plus the baselines (issue 6)
+    assert {"reps", "ndreps", "dreps"} <= set(cfg["strategies"])  # plus the baselines
     built = {
         name: make_strategy(name, np.zeros(2), np.eye(2), **cfg["strategies"][name])
         for name in ("reps", "ndreps", "dreps")

@@ -33,6 +33,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
+from dreps_gym.registration import check_env_id
 from envs.wrappers import EpisodicWrapper
 from trainers.remote import RayBatchEvaluator, RayJobRunner, merge_batches
 
@@ -98,7 +99,7 @@ def wrap_env(
     used as it is (its ``num_envs`` is the count).
     """
     if isinstance(env, str):
-        factory = functools.partial(gym.make, importable_id(env), **env_kwargs)
+        factory = functools.partial(gym.make, importable_id(check_env_id(env)), **env_kwargs)
         if n_envs > 1:
             return SubprocVecEnv([factory] * n_envs), None, n_envs
         env = factory()
