@@ -35,6 +35,10 @@ EXTRAS: dict[str, str] = {
     "mujoco": "mujoco",
     "sb3_contrib": "ars",
     "mkdocs": "docs",
+    "Box2D": "box2d",
+    "imageio_ffmpeg": "video",
+    "rliable": "gymbench",
+    "evotorch": "gymbench",
 }
 
 

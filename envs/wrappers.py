@@ -374,11 +374,13 @@ def _make_inner(env: gym.Env | str, env_kwargs: dict[str, Any]) -> gym.Env:
 
 def dependency_hint(env_id: str) -> str:
     """How to install what the Gymnasium task ``env_id`` needs: its family's extra, named by its entry
-    point (``gymnasium.envs.mujoco...`` is the project's ``mujoco`` extra, Box2D is Gymnasium's own)."""
+    point (``gymnasium.envs.mujoco...`` is the project's ``mujoco`` extra, ``...box2d...`` its ``box2d``)."""
     entry = str(gym.spec(env_id).entry_point)
     family = entry.split(":")[0].split(".")[2] if entry.startswith("gymnasium.envs.") else None
     if family == "mujoco":
         return MUJOCO_HINT
+    if family == "box2d":
+        return f"the Box2D tasks need the box2d extra: {install_line('Box2D')}"
     if family is not None:
         return f'the {family} tasks need Gymnasium\'s {family} extra: pip install "gymnasium[{family}]"'
     return f"{env_id} needs a package that is not installed (its entry point: {entry})"

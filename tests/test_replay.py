@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -129,8 +128,8 @@ def test_a_wrapped_mujoco_model_replays_as_a_film(tmp_path: Path, capsys: pytest
     env.close()
 
 
-@pytest.mark.skipif(importlib.util.find_spec("imageio_ffmpeg") is None, reason="needs the video extra")
 def test_replay_writes_an_mp4(tmp_path: Path) -> None:
+    pytest.importorskip("imageio_ffmpeg")  # the video extra
     model = _wrapped_model(tmp_path, "MountainCarContinuous-v0", learn=10)
     mp4 = tmp_path / "mc.mp4"
     replay(model, out=mp4, n_frames=6, size=(61, 41), verbose=False)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -91,8 +90,8 @@ def test_the_fallback_rule_reads_the_action_bounds_and_the_observation_scale() -
     assert set(pendulum) - {"threshold"} <= {*SECTIONS, *row}
 
 
-@pytest.mark.skipif(importlib.util.find_spec("Box2D") is None, reason="needs the box2d extra")
 def test_the_zoo_command_trains_an_env_outside_the_table(tmp_path: Path, capsys) -> None:
+    pytest.importorskip("Box2D")  # the box2d extra
     assert "BipedalWalker-v3" not in load_table()
     args = ["train", "--env", "BipedalWalker-v3", "--episodes", "17", "--seed", "0", "--out", str(tmp_path)]
     assert main([*args, "--params", "max_episode_steps:100"]) == 0

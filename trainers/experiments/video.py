@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
-VIDEO_HINT = 'MP4 needs imageio-ffmpeg: pip install "dreps-gym[video]" (or write a .gif)'
 
 
 def pick_frames(frames: Sequence[np.ndarray], n_frames: int | None) -> list[np.ndarray]:
@@ -64,10 +63,9 @@ def write_gif(path: str | Path, frames: Sequence[np.ndarray], fps: int) -> None:
 
 def write_mp4(path: str | Path, frames: Sequence[np.ndarray], fps: int) -> None:
     """H.264 in an MP4 through imageio-ffmpeg's bundled ffmpeg (frames padded to even sizes)."""
-    try:
-        import imageio_ffmpeg
-    except ImportError as err:
-        raise ImportError(VIDEO_HINT) from err
+    from dreps_gym.extras import require
+
+    imageio_ffmpeg = require("imageio_ffmpeg", "MP4 films (or write a .gif)")
     even = [_pad_even(np.asarray(frame, dtype=np.uint8)) for frame in frames]
     height, width = even[0].shape[:2]
     writer = imageio_ffmpeg.write_frames(

@@ -149,7 +149,13 @@ def fallback_row(env_id: str, seed: int = 0) -> dict[str, Any]:
     import gymnasium as gym
     from gymnasium import spaces
 
-    env = gym.make(env_id)
+    from dreps_gym.extras import MissingExtraError
+    from envs.wrappers import dependency_hint
+
+    try:
+        env = gym.make(env_id)
+    except gym.error.DependencyNotInstalled as err:
+        raise MissingExtraError(f"--env {env_id}: {err}; {dependency_hint(env_id)}") from err
     try:
         act, obs_space = env.action_space, env.observation_space
         flat = isinstance(obs_space, spaces.Box) and len(obs_space.shape) == 1
