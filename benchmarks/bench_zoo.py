@@ -226,7 +226,12 @@ def report(out: Path, path: Path) -> str:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     lines = [line for folder in folders for line in env_table(folder)]
-    text = "\n".join([*header, *lines, ""])
+    from trainers.experiments.zoo import load_table
+
+    measured = {folder.name for folder in folders}
+    missing = [env for env in load_table() if env not in measured]
+    note = [f"\nNot measured yet: {', '.join(missing)}."] if missing else []
+    text = "\n".join([*header, *lines, *note, ""])
     path.write_text(text, encoding="utf-8")
     return text
 
