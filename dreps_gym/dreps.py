@@ -640,8 +640,8 @@ def update_policy(
         if key not in attempts:
             floor = nu_floor * scale if use_low else nu_floor[:0]
             restricted = clusters.restricted(use_low, use_high)
-            low_bounds = xis * scale if use_low or np.ndim(xis) == 0 else xis[:0]
-            high_bounds = chis if use_high or np.ndim(chis) == 0 else chis[:0]
+            low_bounds = xis * scale if use_low or np.ndim(xis) == 0 else np.asarray(xis)[:0]
+            high_bounds = chis if use_high or np.ndim(chis) == 0 else np.asarray(chis)[:0]
             weights, info = _batch_weights(batch, restricted, low_bounds, high_bounds, floor)
             candidate = fit_rule.fit(thetas, weights, policy)
             attempts[key] = _Attempt(candidate, weights, info, candidate.kl(policy))

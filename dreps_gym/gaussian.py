@@ -41,6 +41,11 @@ class Gaussian:
     """N(mean, cov) over D parameters, validated and immutable in spirit (arrays are read-only copies)."""
 
     __slots__ = ("_chol", "_cov", "_log_det", "_var", "mean")
+    mean: np.ndarray
+    _cov: np.ndarray | None
+    _chol: np.ndarray | None
+    _var: np.ndarray | None
+    _log_det: float
 
     def __init__(self, mean: np.ndarray, cov: np.ndarray) -> None:
         mean_arr = as_vector(mean, "mean")
@@ -106,7 +111,7 @@ class Gaussian:
     def cov(self) -> np.ndarray:
         """The covariance matrix (built on first use for a diagonal policy: O(D²) memory)."""
         if self._cov is None:
-            cov = np.diag(self._var)
+            cov = np.diag(self.variances)  # a diagonal policy: _var is set
             cov.setflags(write=False)
             self._cov = cov
         return self._cov
@@ -115,7 +120,7 @@ class Gaussian:
     def chol(self) -> np.ndarray:
         """Lower Cholesky factor L with cov = L Lᵀ (built on first use for a diagonal policy)."""
         if self._chol is None:
-            chol = np.diag(np.sqrt(self._var))
+            chol = np.diag(np.sqrt(self.variances))
             chol.setflags(write=False)
             self._chol = chol
         return self._chol
@@ -137,7 +142,7 @@ class Gaussian:
         if self._var is not None:
             scale = np.sqrt(self._var)
             return values / (scale if values.ndim == 1 else scale[:, None])
-        return solve_lower(self._chol, values)
+        return solve_lower(self.chol, values)
 
     def trace_ratio(self, other: Gaussian) -> float:
         """``tr(Σ_other⁻¹ Σ_self)``: the covariance part of KL(self ‖ other) before the log-determinants."""
@@ -159,7 +164,7 @@ class Gaussian:
         noise = rng.standard_normal((check_count(n, "n"), self.dim))
         if self._var is not None:
             return self.mean + noise * np.sqrt(self._var)
-        return self.mean + noise @ self._chol.T
+        return self.mean + noise @ self.chol.T
 
     def mahalanobis_sq(self, X: np.ndarray) -> np.ndarray:
         """Squared Mahalanobis distances of the rows of ``X`` (shape ``(n, D)``) to the mean."""
@@ -169,7 +174,7 @@ class Gaussian:
         centred = X - self.mean
         if self._var is not None:  # a matrix-vector product: one pass, no (n, D) temporary but centred
             return np.square(centred, out=centred) @ (1.0 / self._var)
-        white = solve_lower(self._chol, centred.T)
+        white = solve_lower(self.chol, centred.T)
         return (white * white).sum(axis=0)
 
     def logpdf(self, X: np.ndarray) -> np.ndarray | float:
@@ -296,16 +301,14 @@ def within_reach(policy: Gaussian, thetas: np.ndarray, log_density: np.ndarray |
     can be computed from it, so it is refused with a ``ValueError`` naming ``thetas``. A caller that
     already has the log-densities passes them as ``log_density`` (they are checked the same way).
     """
-    if log_density is None:
-        log_density = policy.logpdf(thetas)
-    log_density = np.asarray(log_density)
-    if not all_finite(log_density):
-        rows = np.flatnonzero(~np.isfinite(log_density))
+    density = np.asarray(policy.logpdf(thetas) if log_density is None else log_density)
+    if not all_finite(density):
+        rows = np.flatnonzero(~np.isfinite(density))
         raise ValueError(
             f"thetas: row(s) {rows[:5].tolist()} lie too far from the policy for float64 "
             "(their log-density under it is -inf)"
         )
-    return log_density
+    return density
 
 
 def floor_eigenvalues(cov: np.ndarray, min_eig: float | None = None) -> np.ndarray:
