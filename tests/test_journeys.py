@@ -53,8 +53,8 @@ def tiny_config(tmp_path: Path, **changes: Any) -> Path:
 
 # ------------------------------------------------------------------------------------- hints and names
 def test_a_missing_task_family_is_named_by_its_own_extra() -> None:
-    """Box2D is Gymnasium's box2d extra, not the project's mujoco extra."""
-    assert 'pip install "gymnasium[box2d]"' in dependency_hint("LunarLanderContinuous-v3")
+    """Box2D is the project's box2d extra, not its mujoco extra."""
+    assert 'pip install "dreps-gym[box2d]"' in dependency_hint("LunarLanderContinuous-v3")
     assert "mujoco" not in dependency_hint("LunarLanderContinuous-v3")
     assert 'pip install "dreps-gym[mujoco]"' in dependency_hint("Swimmer-v5")
 

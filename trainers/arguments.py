@@ -104,7 +104,7 @@ def accepted_params(cls: type) -> set[str] | None:
 #: goes to the strategy, so a misspelt trainer keyword lands there and must be suggested from both lists.
 TRAINER_KEYWORDS = (
     "env", "strategy", "n_rollouts", "init_mean", "init_std", "tensorboard_log", "seed", "verbose",
-    "n_envs", "env_kwargs", "log_policy_mean", "image_interval",
+    "n_envs", "env_kwargs", "log_policy_mean", "image_interval", "rollout_backend", "rollout_workers",
 )  # fmt: skip
 
 
