@@ -19,6 +19,7 @@ import numpy as np
 from dreps_gym import Gaussian, reps_weights, update_policy
 from dreps_gym.adaptation import CENTRES, RATES, FitRule, advance_path, scale_within_bound
 from dreps_gym.dreps import KL_TOLERANCE
+from dreps_gym.gaussian import within_reach
 from dreps_gym.numerics import logsumexp_rows, mean_of
 from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
 from trainers.strategies.base import StrategyState
@@ -174,6 +175,8 @@ class REPS(IpopRestarts):
         all_rewards = np.concatenate([self._buffer_rewards, rewards])
         all_batches = np.concatenate([self._buffer_batch, np.full(len(rewards), batch_id)])
         densities = self._log_densities(all_thetas, len(rewards), batch_id)
+        # a row too far from the policy for float64 is refused naming thetas, not as a bad log_policy
+        densities[batch_id] = within_reach(self.policy, all_thetas, densities[batch_id])
         log_sampling = self._log_sampling(all_batches, densities)
         new_policy, info = self._update(all_thetas, all_rewards, log_sampling, densities[batch_id])
         if self._setting("step_size") == "csa":
