@@ -123,10 +123,20 @@ def check_seed(value: object, name: str = "seed") -> int | None:
     return int(value)
 
 
-def check_count(value: int, name: str, minimum: int = 0) -> int:
-    """An integer ≥ ``minimum`` (a float such as 2.5 or 2.0 is refused: counts are not rounded)."""
+def check_count(value: int, name: str, minimum: int = 0, maximum: int | None = None) -> int:
+    """An integer in ``[minimum, maximum]`` (a float such as 2.5 or 2.0 is refused: counts are not
+    rounded). ``maximum`` is one of the documented bounds of :mod:`dreps_gym.limits`."""
+    bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum:,}]"
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {type(value).__name__} {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+        raise ValueError(f"{name} must be an integer {bound}, got {type(value).__name__} {_short(value)}")
+    if value < minimum or (maximum is not None and value > maximum):
+        raise ValueError(f"{name} must be an integer {bound}, got {_short(value)}")
     return int(value)
+
+
+def _short(value: object) -> str:
+    """``repr(value)`` cut to 60 characters: a 100,000-digit integer must not fill the message."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
+        return f"an integer of about {int(value.bit_length() * 0.30103)} digits"
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:57]}..."

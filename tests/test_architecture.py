@@ -119,7 +119,7 @@ LAYERS = [
     ("trainers.strategies",),
     (
         "trainers.trainer", "trainers.persistence", "trainers.rollouts", "trainers.arguments",
-        "trainers.callbacks", "trainers.save_util", "trainers",
+        "trainers.callbacks", "trainers.save_util", "trainers.untrusted", "trainers",
     ),
     ("trainers.experiments",),
     ("trainers.cli",),

@@ -290,7 +290,7 @@ def _set(path: tuple[str, ...], value: object) -> object:
         ),
         (None, {"strategy__cov": np.array([[1.0, 0.5], [0.0, 1.0]])}, "strategy.cov is not symmetric"),
         (None, {"strategy__buffer_thetas": np.zeros((4, 3))}, r"strategy.buffer_thetas has shape \(4, 3\)"),
-        (None, {"strategy__buffer_batch": np.array(["a", "b"])}, "strategy.buffer_batch must be a numeric"),
+        (None, {"strategy__buffer_batch": np.array(["a", "b"])}, "strategy.buffer_batch: must be a numeric"),
         (None, {"init_std": np.array([np.inf, 1.0])}, "init_std holds NaN or inf"),
     ],
 )

@@ -4,12 +4,13 @@ A model file is a zip archive (like SB3's) with three members, all of them plain
 
 * ``version.txt`` — ``dreps-gym-trainer <format version>`` and the dreps-gym version that wrote it;
 * ``data.json`` — settings, counters, random-generator states and the strategy's JSON state;
-* ``arrays.npz`` — the numeric arrays (initial mean/std, the strategy's arrays), read with
-  ``allow_pickle=False``;
+* ``arrays.npz`` — the numeric arrays (initial mean/std, the strategy's arrays), compressed inside and
+  stored uncompressed in the zip; read by :mod:`trainers.untrusted`, which never unpickles;
 
 plus an optional ``system_info.txt`` (SB3's ``get_system_info``). Nothing in a model file is ever
 unpickled or imported from: a file can only hand numbers, strings and arrays to the code that reads it,
-and every way a file can be wrong ends in one ``ValueError`` that names the file and the field.
+every size it declares is bounded before it is read (:mod:`trainers.untrusted`), and every way a file
+can be wrong ends in one ``ValueError`` that names the file and the field.
 """
 
 from __future__ import annotations
@@ -24,6 +25,15 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+
+from trainers.untrusted import (
+    MEMBER_LIMITS,
+    check_members,
+    npz_view,
+    read_arrays,
+    read_json,
+    read_member,
+)
 
 #: Written into ``version.txt`` and ``data.json``; ``load`` refuses anything else.
 FORMAT_NAME = "dreps-gym-trainer"
@@ -72,11 +82,17 @@ def write_model_file(
             path = path.with_name(path.name + ".zip")
         path.parent.mkdir(parents=True, exist_ok=True)
         target = path
+    text = json.dumps(data, default=json_default, indent=1)
+    if len(text.encode("utf-8")) > MEMBER_LIMITS["data.json"]:
+        raise ValueError(
+            f"cannot save: data.json would hold {len(text):,} bytes, more than the "
+            f"{MEMBER_LIMITS['data.json']:,} a model file may (load would refuse it)"
+        )
     buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
+    np.savez_compressed(buffer, **arrays)  # compressed inside, stored in the zip: see trainers.untrusted
     with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr("data.json", json.dumps(data, default=json_default, indent=1))
-        archive.writestr("arrays.npz", buffer.getvalue())
+        archive.writestr("data.json", text)
+        archive.writestr("arrays.npz", buffer.getvalue(), compress_type=zipfile.ZIP_STORED)
         archive.writestr("version.txt", f"{FORMAT_NAME} {FORMAT_VERSION}\n{version_line}\n")
         archive.writestr(SYSTEM_INFO, system_info_text())
     return target
@@ -97,26 +113,18 @@ def read_model_file(source: PathOrFile) -> tuple[dict[str, Any], dict[str, np.nd
 
 
 def read_model_archive(source: PathOrFile) -> tuple[dict[str, Any], dict[str, np.ndarray], str]:
-    """:func:`read_model_file` plus the saved ``system_info.txt`` ("" when the file has none)."""
+    """:func:`read_model_file` plus the saved ``system_info.txt`` ("" when the file has none).
+
+    Every member is read as untrusted bytes (:mod:`trainers.untrusted`): sizes, nesting, digits and
+    array shapes are bounded before anything is read.
+    """
     source = _resolve(source)
     name = describe(source)
     if not zipfile.is_zipfile(source):
         raise ValueError(f"{name} is not a dreps-gym model file (not a zip archive)")
-    if is_file_object(source):
-        source.seek(0)  # type: ignore[union-attr]
     try:
-        with zipfile.ZipFile(source) as archive:
-            missing = [m for m in MEMBERS if m not in archive.namelist()]
-            if missing:
-                raise ValueError(f"{name} is not a dreps-gym model file (missing {', '.join(missing)})")
-            _check_version(name, archive.read("version.txt").decode("utf-8", errors="replace"))
-            data = json.loads(archive.read("data.json").decode("utf-8"))
-            arrays = _read_arrays(archive.read("arrays.npz"))
-            info = (
-                archive.read(SYSTEM_INFO).decode("utf-8", "replace")
-                if SYSTEM_INFO in archive.namelist()
-                else ""
-            )
+        with _opened(source) as handle, zipfile.ZipFile(handle) as archive:
+            data, arrays, info = _read_members(archive, handle, name)
     except NotImplementedError as err:  # zipfile's answer to an unsupported compression method
         raise ValueError(f"{name}: unsupported zip compression ({err}); re-save it with dreps-gym") from err
     except (
@@ -126,12 +134,38 @@ def read_model_archive(source: PathOrFile) -> tuple[dict[str, Any], dict[str, np
         UnicodeDecodeError,
         OSError,
         EOFError,
+        RecursionError,
     ) as err:
         raise ValueError(f"{name} is a corrupted dreps-gym model file: {err}") from err
-    except _CorruptArraysError as err:
-        raise ValueError(f"{name} is a corrupted dreps-gym model file: arrays.npz: {err}") from err
     _check_data(name, data, arrays)
     return data, arrays, info
+
+
+def _read_members(
+    archive: zipfile.ZipFile, handle: IO[bytes], name: str
+) -> tuple[Any, dict[str, np.ndarray], str]:
+    check_members(archive, name)
+    missing = [m for m in MEMBERS if m not in archive.namelist()]
+    if missing:
+        raise ValueError(f"{name} is not a dreps-gym model file (missing {', '.join(missing)})")
+    _check_version(name, read_member(archive, "version.txt", name).decode("utf-8", errors="replace"))
+    data = read_json(read_member(archive, "data.json", name), name)
+    arrays = read_arrays(npz_view(archive, handle, name), name)
+    info = ""
+    if SYSTEM_INFO in archive.namelist():
+        info = read_member(archive, SYSTEM_INFO, name).decode("utf-8", "replace")
+    return data, arrays, info
+
+
+@contextlib.contextmanager
+def _opened(source: PathOrFile) -> Iterator[IO[bytes]]:
+    """A binary handle on the model file (a given file object is used as it is, from its start)."""
+    if is_file_object(source):
+        source.seek(0)  # type: ignore[union-attr]
+        yield source  # type: ignore[misc]
+        return
+    with open(source, "rb") as handle:  # type: ignore[arg-type]
+        yield handle
 
 
 def _resolve(source: PathOrFile) -> PathOrFile:
@@ -166,21 +200,6 @@ def _check_data(name: str, data: Any, arrays: Mapping[str, np.ndarray]) -> None:
         if key not in arrays:
             raise ValueError(f"{name} is a corrupted dreps-gym model file: arrays.npz lacks {key!r}")
         check_finite(name, key, arrays[key])
-
-
-class _CorruptArraysError(Exception):
-    """arrays.npz could not be read (numpy raises ValueError, OSError, ... for a damaged file)."""
-
-
-def _read_arrays(raw: bytes) -> dict[str, np.ndarray]:
-    """Every array of ``arrays.npz``; object arrays (pickles) are refused by ``allow_pickle=False``."""
-    try:
-        with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
-            return {key: npz[key] for key in npz.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, AttributeError) as err:
-        raise _CorruptArraysError(str(err)) from err
-    except NotImplementedError as err:
-        raise _CorruptArraysError(f"unsupported compression inside arrays.npz: {err}") from err
 
 
 def _check_version(name: str, text: str) -> None:
