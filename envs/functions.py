@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from dreps_gym.limits import MAX_DIM, MAX_OPTIMA
 from dreps_gym.validation import check_count
 
 #: Location of Schwefel's optimum per coordinate, in the rescaled units (x = 100 θ).
@@ -93,8 +94,8 @@ def gaussian_mixture(
     of the problem, not of a run's seed). Wide local peaks hold most of the volume, so a method that
     follows the bulk of its samples settles on one of them; the global peak is narrow.
     """
-    dim = check_count(dim, "dim", 1)
-    n_local = check_count(n_local, "n_local")
+    dim = check_count(dim, "dim", 1, MAX_DIM)
+    n_local = check_count(n_local, "n_local", 0, MAX_OPTIMA)
     rng = np.random.default_rng(layout_seed)
     centres = rng.uniform(-spread, spread, (n_local + 1, dim))
     heights = np.concatenate([[1.0], rng.uniform(0.5, 0.8, n_local)])
@@ -142,7 +143,7 @@ FUNCTIONS: Sequence[str] = (*CLASSIC, "mixture")
 
 def make_function(name: str, dim: int, **kwargs: float) -> TestFunction:
     """Build a test function by name: one of :data:`FUNCTIONS` (``mixture`` takes ``n_local``, ...)."""
-    dim = check_count(dim, "dim", 1)
+    dim = check_count(dim, "dim", 1, MAX_DIM)
     if name == "mixture":
         return gaussian_mixture(dim, **kwargs)  # type: ignore[arg-type]
     if name not in CLASSIC:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from dreps_gym.limits import MAX_DIM, MAX_OPTIMA
 from envs import checks
 from envs.episodic import BatchInfo, EpisodicEnv
 from envs.render import ELLIPSE_COLOURS, CanvasRenderer, Colour
@@ -31,8 +32,8 @@ def default_optima(dim: int = 2, radius: float = DEFAULT_RADIUS, n_optima: int =
     simplex in the first K − 1 coordinates, so every pair of optima is equally far apart. Either way a
     symmetry of the set maps any optimum onto any other, hence all have the same reward.
     """
-    dim = checks.integer("dim", dim, 2)
-    n_optima = checks.integer("n_optima", n_optima, 1)
+    dim = checks.integer("dim", dim, 2, MAX_DIM)
+    n_optima = checks.integer("n_optima", n_optima, 1, MAX_OPTIMA)
     radius = checks.real("radius", radius, 0.0, ACTION_LIMIT / 2, strict_low=True)
     optima = np.zeros((n_optima, dim))
     if n_optima <= 3 or dim < n_optima - 1:
@@ -114,8 +115,9 @@ class MultimodalEnv(EpisodicEnv):
     samples, the policy's 2-σ ellipse (the one set by ``set_render_policy``, else the batch's) and the
     clusters given to ``set_render_policy``.
 
-    ``dim`` must be an integer ≥ 2 (``TypeError`` for 2.7, ``ValueError`` for 0 or 1): eq. (12) needs
-    its optima spread in at least two dimensions to have K equal maxima with a low valley between them.
+    ``dim`` must be an integer in [2, 10,000] (``TypeError`` for 2.7, ``ValueError`` for 0, 1 or more):
+    eq. (12) needs its optima spread in at least two dimensions to have K equal maxima with a low valley
+    between them; ``n_optima`` is at most 1,000 (the bounds of :mod:`dreps_gym.limits`).
 
     N-D family (the paper's scalability study): ``MultimodalEnv(dim=D, n_optima=K)``, e.g. D = 5, 10, 20
     and K = 3, 5. All K optima have the same reward, :attr:`optimum_reward`, and each is a local (and,
@@ -186,8 +188,11 @@ def _check_psi(psi: object) -> np.ndarray:
         optima = np.array(psi, dtype=np.float64)
     except (TypeError, ValueError) as err:
         raise TypeError(f"psi must be a (K, D) array of numbers, got {psi!r}") from err
-    if optima.ndim != 2 or optima.shape[0] < 1 or optima.shape[1] < 2:
-        raise ValueError(f"psi must be a (K >= 1, D >= 2) array of optima, got shape {optima.shape}")
+    if optima.ndim != 2 or not (1 <= optima.shape[0] <= MAX_OPTIMA and 2 <= optima.shape[1] <= MAX_DIM):
+        raise ValueError(
+            f"psi must be a (K, D) array of optima, 1 <= K <= {MAX_OPTIMA}, 2 <= D <= {MAX_DIM}, "
+            f"got shape {optima.shape}"
+        )
     if not np.all(np.isfinite(optima)):
         raise ValueError("psi contains NaN or inf")
     if np.any(np.abs(optima) >= ACTION_LIMIT):

@@ -43,6 +43,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from dreps_gym.limits import MAX_BASIS, MAX_DIM, MAX_ENVS, MAX_EPISODE_STEPS, MAX_EPISODES
+from envs import checks
 from envs.episodic import BatchInfo, EpisodicEnv
 from envs.policies import Policy, default_horizon, make_policy
 
@@ -214,6 +216,7 @@ class EpisodicWrapper(EpisodicEnv):
     ) -> None:
         super().__init__(render_mode=render_mode)
         _check_options(n_episodes, param_bound, vectorization_mode, num_workers)
+        _check_sizes(n_basis, n_params)
         self.env_kwargs = dict(env_kwargs or {})
         self.inner = _make_inner(env, self.env_kwargs)
         self.inner_spec = self.inner.spec
@@ -376,18 +379,15 @@ def _check_spaces(env: gym.Env) -> None:
 
 def _max_steps(env: gym.Env, max_episode_steps: int | None) -> int:
     if max_episode_steps is not None:
-        if not _is_positive_int(max_episode_steps):
-            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
-        return max_episode_steps
+        return checks.integer("max_episode_steps", max_episode_steps, 1, MAX_EPISODE_STEPS)
     spec_limit = env.spec.max_episode_steps if env.spec is not None else None
     if spec_limit is None:
         raise ValueError("env has no time limit: pass max_episode_steps so that no episode can run forever")
-    return default_horizon(spec_limit)
+    return default_horizon(checks.integer("the env's max_episode_steps", spec_limit, 2, MAX_EPISODE_STEPS))
 
 
 def _check_options(n_episodes: int, param_bound: float, mode: str | None, num_workers: int) -> None:
-    if not _is_positive_int(n_episodes):
-        raise ValueError(f"n_episodes must be a positive integer, got {n_episodes!r}")
+    checks.integer("n_episodes", n_episodes, 1, MAX_EPISODES)
     if (
         isinstance(param_bound, bool)
         or not isinstance(param_bound, (int, float))
@@ -396,9 +396,11 @@ def _check_options(n_episodes: int, param_bound: float, mode: str | None, num_wo
         raise ValueError(f"param_bound must be a finite positive number, got {param_bound!r}")
     if mode not in VECTORIZATION_MODES:
         raise ValueError(f"vectorization_mode must be one of {VECTORIZATION_MODES}, got {mode!r}")
-    if not _is_positive_int(num_workers):
-        raise ValueError(f"num_workers must be a positive integer, got {num_workers!r}")
+    checks.integer("num_workers", num_workers, 1, MAX_ENVS)
 
 
-def _is_positive_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+def _check_sizes(n_basis: int, n_params: int | None) -> None:
+    """The policy's sizes, bounded before its feature matrix is allocated (:mod:`dreps_gym.limits`)."""
+    checks.integer("n_basis", n_basis, 2, MAX_BASIS)
+    if n_params is not None:
+        checks.integer("n_params", n_params, 1, MAX_DIM)

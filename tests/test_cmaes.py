@@ -112,7 +112,8 @@ def test_state_round_trip_through_json_and_npz_is_exact_across_a_restart(tmp_pat
         ({"tolfunn": 1e-9}, ValueError, r"unknown pycma option\(s\) \['tolfunn'\]"),
         ({"popsize": 10}, ValueError, "'popsize' is set by the strategy"),
         ({"randn": None}, ValueError, "'randn' is set by the strategy"),
-        ({"tolfun": object()}, TypeError, r"cma_options\['tolfun'\]"),
+        ({"tolfun": object()}, ValueError, r"cma_options\.tolfun: must be a number"),
+        ({"tolfun": "9**9**8"}, ValueError, r"cma_options\.tolfun: .*pycma evaluates strings"),
         ([("tolfun", 1e-9)], TypeError, "cma_options must be a mapping"),
     ],
 )

@@ -325,7 +325,7 @@ def test_unsupported_zip_compression_is_a_value_error(saved: Path, tmp_path: Pat
         position = raw.find(b"PK\x01\x02", position + 4)
     patched = tmp_path / "ppmd.zip"
     patched.write_bytes(bytes(raw))
-    with pytest.raises(ValueError, match=r"ppmd\.zip: unsupported zip compression"):
+    with pytest.raises(ValueError, match=r"ppmd\.zip: data\.json: compression method 98 is not supported"):
         EpisodicTrainer.load(patched)
 
 

@@ -115,7 +115,7 @@ def test_bad_names_covariances_and_batches_are_refused() -> None:
         strategy.tell(np.zeros((3, 2)), np.array([1.0, np.nan, 2.0]))
     with pytest.raises(ValueError, match="thetas must have 2 columns"):
         strategy.tell(np.zeros((3, 3)), np.zeros(3))
-    with pytest.raises(ValueError, match="n must be a positive integer"):
+    with pytest.raises(ValueError, match=r"n must be an integer in \[1, "):
         strategy.ask(0)
     assert strategy.n_updates == 0 and np.array_equal(strategy.mean, np.zeros(2))
 

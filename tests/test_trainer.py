@@ -269,7 +269,7 @@ def test_predict_does_not_perturb_training() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"n_rollouts": 0}, "n_rollouts must be an integer >= 1"),
+        ({"n_rollouts": 0}, r"n_rollouts must be an integer in \[1, "),
         ({"n_rollouts": 2.5}, "n_rollouts must be an integer"),
         ({"n_rollouts": True}, "n_rollouts must be an integer"),
         ({"init_std": -1.0}, "init_std must be positive"),

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from dreps_gym.validation import check_count
 from trainers.strategies import STRATEGIES, make_strategy
 
 
@@ -22,11 +23,9 @@ def integral(value: Any) -> Any:
     return value
 
 
-def check_int(value: Any, name: str, minimum: int) -> int:
-    """An integer ≥ ``minimum`` (bools are refused: ``True`` is not a count)."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+def check_int(value: Any, name: str, minimum: int, maximum: int | None = None) -> int:
+    """An integer in ``[minimum, maximum]`` (bools are refused: ``True`` is not a count)."""
+    return check_count(value, name, minimum, maximum)
 
 
 def canonical_name(name: str) -> str:

@@ -30,9 +30,13 @@ from trainers.save_util import (
     read_model_file,
     write_model_file,
 )
+from trainers.strategies.base import restore_generator
 
 #: Key of the JSON part of the strategy's state in :meth:`TrainerPersistence.get_parameters`.
 STATE_KEY = "state"
+#: Settings a model file never chooses, whatever it holds: where outputs are written. Files of earlier
+#: versions stored ``tensorboard_log``; it is ignored, and ``load(..., tensorboard_log=...)`` sets it.
+CALLER_CHOOSES = frozenset({"tensorboard_log"})
 #: Prefix of the env's observation-normaliser arrays in a model file.
 NORMALIZER_PREFIX = "env.normalizer."
 
@@ -92,7 +96,6 @@ class TrainerPersistence:
                 "seed": self.seed,
                 "verbose": self.verbose,
                 "n_envs": self.n_envs,
-                "tensorboard_log": self.tensorboard_log,
                 "log_policy_mean": self.log_policy_mean,
                 "image_interval": self.image_interval,
                 "env_kwargs": self.env_kwargs,
@@ -137,7 +140,10 @@ class TrainerPersistence:
         """Rebuild a model saved by :meth:`save`; ``learn(..., reset_num_timesteps=False)`` continues it.
 
         SB3's signature: ``device`` is accepted and ignored (everything runs on the CPU in numpy);
-        ``custom_objects`` and ``kwargs`` override saved settings (e.g. ``tensorboard_log``, ``verbose``);
+        ``custom_objects`` and ``kwargs`` override saved settings (e.g. ``verbose``). A file never chooses
+        a path: ``tensorboard_log`` is the caller's (``load(path, env, tensorboard_log="runs/")``, default
+        None: no TensorBoard), whatever the file holds, and a saved ``env_id`` naming a module
+        (``module:id``) is accepted only when that module is already imported;
         ``print_system_info`` prints the saved and the current system info as SB3 does; ``force_reset`` is
         accepted (the env is always reset before training: an episode is one step, none is half done).
         ``strategy=`` may name the saved strategy (or pass its class or an instance of it, e.g. for a
@@ -152,7 +158,8 @@ class TrainerPersistence:
             sb3_utils.get_system_info()
             print("== SAVED MODEL SYSTEM INFO ==")
             print(saved_info or "(this model file has no system info)")
-        settings = {**data["hyperparameters"], **dict(custom_objects or {}), **kwargs}
+        saved = {k: v for k, v in data["hyperparameters"].items() if k not in CALLER_CHOOSES}
+        settings = {**saved, **dict(custom_objects or {}), **kwargs}
         if "n_envs" not in settings or ("n_envs" not in kwargs and not isinstance(env, str)):
             settings["n_envs"] = 1  # sub-processes are only made from an id; a given env is used as it is
         strat = data["strategy"]
@@ -175,9 +182,11 @@ class TrainerPersistence:
             self.strategy.set_state(data["strategy"]["state"], strategy_arrays)
         self.num_timesteps = int(data["num_timesteps"])
         self._n_updates = int(data["n_updates"])
-        with field_errors(name, "predict_rng"):
-            self._predict_rng.bit_generator.state = data["predict_rng"]
+        with field_errors(name, "data.json"):
+            restore_generator(self._predict_rng, data["predict_rng"], "predict_rng")
         saved_id = data.get("env_id")
+        if saved_id is not None:
+            _check_env_id(name, saved_id)
         if self.env_id is None and isinstance(saved_id, str):
             self.env_id = saved_id
         self._restore_normalizer(name, arrays)
@@ -319,3 +328,16 @@ class TrainerPersistence:
 
     def _parameter_names(self) -> list[str]:
         return [f"{group}.{key}" for group, entries in self.get_parameters().items() for key in entries]
+
+
+def _check_env_id(name: str, env_id: Any) -> None:
+    """A saved env id is a string; ``module:id`` only when ``module`` is imported (making the env would
+    import it, and a model file never makes Python import a module)."""
+    if not isinstance(env_id, str) or len(env_id) > 200:
+        raise ValueError(f"{name}: env_id: must be a Gymnasium id string, got {str(env_id)[:60]!r}")
+    module = env_id.partition(":")[0] if ":" in env_id else None
+    if module is not None and module not in sys.modules:
+        raise ValueError(
+            f"{name}: env_id: {env_id!r} names the module {module!r}, which is not imported; a model file "
+            "never imports a module (import it first, or pass env=)"
+        )

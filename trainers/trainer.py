@@ -56,6 +56,7 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 import dreps_gym
+from dreps_gym.limits import MAX_ENVS, MAX_POPULATION
 from trainers.arguments import (
     build_strategy,
     check_init_mean,
@@ -143,8 +144,8 @@ class EpisodicTrainer(TrainerPersistence):
         **strategy_params: Any,
     ) -> None:
         reject_sb3_policy_form(type(self).__name__, env)
-        self.n_rollouts = check_int(n_rollouts, "n_rollouts", 1)
-        self.n_envs = check_int(n_envs, "n_envs", 1)
+        self.n_rollouts = check_int(n_rollouts, "n_rollouts", 1, MAX_POPULATION)
+        self.n_envs = check_int(n_envs, "n_envs", 1, MAX_ENVS)
         self.verbose = check_int(verbose, "verbose", 0)
         self.seed = None if seed is None else check_int(seed, "seed", 0)
         self.image_interval = check_int(image_interval, "image_interval", 0)
@@ -204,7 +205,12 @@ class EpisodicTrainer(TrainerPersistence):
     # ------------------------------------------------------------------ environment
     def set_env(self, env: GymLike) -> None:
         """Attach ``env`` (id, ``gym.Env`` or ``VecEnv``); its action space must match the policy."""
-        venv, batch_env, n_envs = wrap_env(env, self.n_envs, self.env_kwargs)
+        try:
+            venv, batch_env, n_envs = wrap_env(env, self.n_envs, self.env_kwargs)
+        except (TypeError, ValueError) as err:
+            if not (isinstance(env, str) and self.env_kwargs):
+                raise
+            raise ValueError(f"env_kwargs: {err}") from err  # the env refused what env_kwargs asked for
         try:
             self._check_action_space(venv.action_space)
         except ValueError:

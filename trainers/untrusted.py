@@ -24,6 +24,7 @@ import json
 import math
 import re
 import zipfile
+import zlib
 from collections.abc import Iterator
 from typing import IO, Any
 
@@ -39,6 +40,8 @@ MEMBER_LIMITS = {
     "data.json": 4 * MiB,
     "arrays.npz": 1024 * MiB,
 }
+#: Compression methods ``zipfile`` reads.
+_METHODS = frozenset({zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA})
 #: Members a model file may have in all (it writes four).
 MAX_MEMBERS = 16
 #: ``arrays.npz`` compressed in the zip must be inflated whole to reach its directory: this much at most.
@@ -72,6 +75,11 @@ def check_members(archive: zipfile.ZipFile, name: str) -> None:
     for info in infos:
         if info.flag_bits & 0x1:
             raise ValueError(f"{name}: {info.filename}: encrypted members are not supported")
+        if info.compress_type not in _METHODS:
+            raise ValueError(
+                f"{name}: {info.filename}: compression method {info.compress_type} is not supported "
+                "(stored, deflate, bzip2 or lzma); re-save the model with dreps-gym"
+            )
         limit = MEMBER_LIMITS.get(info.filename)
         if limit is not None and info.file_size > limit:
             raise ValueError(
@@ -98,7 +106,7 @@ _OPEN[[ord("["), ord("{")]] = 1
 _OPEN[[ord("]"), ord("}")]] = -1
 
 
-class _LongNumber(Exception):
+class _LongNumberError(Exception):
     def __init__(self, text: str) -> None:
         super().__init__(text)
         self.text = text
@@ -107,7 +115,7 @@ class _LongNumber(Exception):
 def _number(kind: type) -> Any:
     def parse(text: str) -> Any:
         if len(text) > MAX_NUMBER_CHARS:
-            raise _LongNumber(text)
+            raise _LongNumberError(text)
         return kind(text)
 
     return parse
@@ -115,26 +123,31 @@ def _number(kind: type) -> Any:
 
 def read_json(raw: bytes, name: str, member: str = "data.json") -> Any:
     """Parse ``raw`` after bounding its structure; a flaw names the file, the member and the field."""
-    text = raw.decode("utf-8")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{name}: {member}: not UTF-8 text ({err.reason} at byte {err.start})") from None
     structure = np.frombuffer(_STRING.sub("", text).encode("utf-8", "replace"), dtype=np.uint8)
     steps = _OPEN[structure]
-    containers = int(np.count_nonzero(steps > 0))
-    if containers > MAX_JSON_CONTAINERS:
-        raise ValueError(
-            f"{name}: {member}: holds {containers:,} lists and objects; at most {MAX_JSON_CONTAINERS:,}"
-        )
     if steps.size and int(np.cumsum(steps, dtype=np.int64).max()) > MAX_JSON_DEPTH:
         raise ValueError(
             f"{name}: {member}: {_path(text, depth=MAX_JSON_DEPTH)}: nested deeper than "
             f"{MAX_JSON_DEPTH} levels"
         )
+    containers = int(np.count_nonzero(steps > 0))
+    if containers > MAX_JSON_CONTAINERS:
+        raise ValueError(
+            f"{name}: {member}: holds {containers:,} lists and objects; at most {MAX_JSON_CONTAINERS:,}"
+        )
     try:
         return json.loads(text, parse_int=_number(int), parse_float=_number(float))
-    except _LongNumber as err:
+    except _LongNumberError as err:
         raise ValueError(
             f"{name}: {member}: {_path(text, offset=text.find(err.text))}: a number written with "
             f"{len(err.text):,} characters; at most {MAX_NUMBER_CHARS}"
         ) from None
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{name} is a corrupted dreps-gym model file: {member}: not JSON ({err})") from None
 
 
 def _path(text: str, offset: int | None = None, depth: int | None = None) -> str:
@@ -222,6 +235,13 @@ def npz_view(archive: zipfile.ZipFile, handle: IO[bytes], name: str) -> IO[bytes
 
 def read_arrays(npz: IO[bytes], name: str) -> dict[str, np.ndarray]:
     """Every array of ``arrays.npz``, each header checked against the model's dimension before reading."""
+    try:
+        return _read_npz(npz, name)
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as err:
+        raise ValueError(f"{name} is a corrupted dreps-gym model file: arrays.npz: {err}") from None
+
+
+def _read_npz(npz: IO[bytes], name: str) -> dict[str, np.ndarray]:
     with zipfile.ZipFile(npz) as inner:
         infos = inner.infolist()
         if len(infos) > MAX_ARRAYS:
@@ -232,13 +252,18 @@ def read_arrays(npz: IO[bytes], name: str) -> dict[str, np.ndarray]:
         dim = _dimension(headers, name)
         per_array, budget = MAX_POPULATION * dim * dim, array_budget(dim)
         total = 0
-        for key, (info, (shape, _, dtype, _)) in headers.items():
+        for key, (_, (shape, _, dtype, _)) in headers.items():
             elements = math.prod(shape)
             total += elements * dtype.itemsize
             if elements > per_array or total > budget:
                 raise ValueError(
                     f"{name}: arrays.npz: {key}: declares shape {shape} ({elements:,} elements); a model "
                     f"of dimension {dim} holds at most {per_array:,} per array and {budget:,} bytes in all"
+                )
+        for key, (info, (shape, _, dtype, offset)) in headers.items():
+            if info.file_size != offset + math.prod(shape) * dtype.itemsize:
+                raise ValueError(
+                    f"{name}: arrays.npz: {key}: its header (shape {shape}, {dtype}) disagrees with its size"
                 )
         return {key: _read(inner, info, header, key, name) for key, (info, header) in headers.items()}
 
@@ -276,8 +301,6 @@ def _header(inner: zipfile.ZipFile, info: zipfile.ZipInfo, name: str) -> Header:
         raise ValueError(f"{field}: must be a numeric array, got dtype {dtype}")
     if len(shape) > MAX_AXES or not all(isinstance(n, int) and n >= 0 for n in shape):
         raise ValueError(f"{field}: declares shape {shape}; at most {MAX_AXES} non-negative axes")
-    if info.file_size != offset + math.prod(shape) * dtype.itemsize:
-        raise ValueError(f"{field}: its header (shape {shape}, {dtype}) disagrees with its size")
     return tuple(shape), bool(fortran), dtype, offset
 
 
@@ -288,8 +311,7 @@ def _dimension(headers: dict[str, tuple[zipfile.ZipInfo, Header]], name: str) ->
     shape = headers["init_mean"][1][0]
     if len(shape) != 1 or not 1 <= shape[0] <= MAX_DIM:
         raise ValueError(
-            f"{name}: arrays.npz: init_mean: declares shape {shape}; a model has 1 to {MAX_DIM:,} "
-            "parameters"
+            f"{name}: arrays.npz: init_mean: declares shape {shape}; a model has 1 to {MAX_DIM:,} parameters"
         )
     return shape[0]
 

@@ -17,17 +17,44 @@ from typing import Any
 import numpy as np
 
 from dreps_gym import Gaussian
-from dreps_gym.validation import check_seed
+from dreps_gym.limits import MAX_DIM, MAX_POPULATION
+from dreps_gym.validation import check_count, check_seed
 
 #: What ``get_state`` returns: JSON-serialisable data, and named numpy arrays.
 StrategyState = tuple[dict[str, Any], dict[str, np.ndarray]]
 
 
 def check_population(n: object) -> int:
-    """The ``n`` of ``ask(n)``: a positive integer."""
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
-    return int(n)
+    """The ``n`` of ``ask(n)``: a positive integer, at most :data:`dreps_gym.limits.MAX_POPULATION`."""
+    return check_count(n, "n", 1, MAX_POPULATION)
+
+
+#: ``bit_generator.state`` of a ``PCG64`` generator: the key, and the bound of each integer in it.
+_PCG64_BOUNDS = {"state": 2**128, "inc": 2**128}
+
+
+def restore_generator(rng: np.random.Generator, state: object, field: str) -> None:
+    """Set ``rng``'s state from a saved ``bit_generator.state``, after checking every value's range.
+
+    numpy raises ``OverflowError`` for an out-of-range integer and accepts some wrong values silently
+    (``has_uint32 = 5``); a saved state is checked here instead, naming ``field``.
+    """
+    kind = type(rng.bit_generator).__name__
+    if not isinstance(state, dict) or set(state) != {"bit_generator", "state", "has_uint32", "uinteger"}:
+        raise ValueError(
+            f"{field}: must be a {kind} generator state (bit_generator, state, has_uint32, uinteger)"
+        )
+    if state["bit_generator"] != kind or kind != "PCG64":
+        raise ValueError(f"{field}.bit_generator: must be 'PCG64', got {state['bit_generator']!r}")
+    inner = state["state"]
+    if not isinstance(inner, dict) or set(inner) != set(_PCG64_BOUNDS):
+        raise ValueError(f"{field}.state: must map 'state' and 'inc' to integers")
+    for key, bound in (*_PCG64_BOUNDS.items(), ("has_uint32", 2), ("uinteger", 2**32)):
+        value = inner[key] if key in _PCG64_BOUNDS else state[key]
+        where = f"{field}.state.{key}" if key in _PCG64_BOUNDS else f"{field}.{key}"
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < bound:
+            raise ValueError(f"{where}: must be an integer in [0, {bound}), got {str(value)[:60]}")
+    rng.bit_generator.state = state
 
 
 def largest_std(cov: np.ndarray) -> float:
@@ -47,6 +74,8 @@ class Strategy(abc.ABC):
     _restart: int = 0
 
     def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None) -> None:
+        if np.ndim(mean) == 1 and np.size(mean) > MAX_DIM:
+            raise ValueError(f"mean has {np.size(mean):,} parameters; a strategy has at most {MAX_DIM:,}")
         self._policy = Gaussian(mean, cov)
         self._rng = np.random.default_rng(check_seed(seed))
         self.n_updates = 0
@@ -97,5 +126,5 @@ class Strategy(abc.ABC):
     def set_state(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
         """Restore what :meth:`get_state` returned."""
         self._policy = Gaussian(arrays["mean"], arrays["cov"])
-        self._rng.bit_generator.state = data["rng"]
-        self.n_updates = int(data["n_updates"])
+        restore_generator(self._rng, data["rng"], "rng")
+        self.n_updates = check_count(data["n_updates"], "n_updates")

@@ -27,6 +27,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dreps_gym import Gaussian
+from dreps_gym.limits import MAX_INCPOPSIZE, MAX_POPULATION, MAX_RESTARTS, grown
 from dreps_gym.validation import check_count, check_positive, check_samples
 from trainers.strategies.base import Strategy, StrategyState
 
@@ -60,7 +61,13 @@ class _GeneratorNormal:
 
 
 def check_cma_options(options: Any) -> dict[str, Any]:
-    """pycma options as a plain dict: known names only, JSON-able values (a model file stores them)."""
+    """pycma options as a plain dict: known names only, and values that are numbers, booleans, None or
+    lists of numbers.
+
+    Strings are refused: pycma evaluates a string option as a Python expression (its filter stops
+    ``__import__``, not ``9**9**8``, which never returns), and a model file or a config hands its options
+    to pycma. pycma's own defaults, many of them strings, are pycma's and stay as they are.
+    """
     if options is None:
         return {}
     if not isinstance(options, Mapping):
@@ -72,9 +79,10 @@ def check_cma_options(options: Any) -> dict[str, Any]:
         if key in _RESERVED_OPTIONS:
             raise ValueError(f"cma_options: {key!r} is set by the strategy; use its {_RESERVED_OPTIONS[key]}")
         if not _is_plain(value):
-            raise TypeError(
-                f"cma_options[{key!r}] must be a number, string, bool, None or a list of these, "
-                f"got {type(value).__name__}"
+            shown = repr(value) if len(repr(value)) <= 60 else f"{repr(value)[:57]}..."
+            raise ValueError(
+                f"cma_options.{key}: must be a number, a bool, None or a list of numbers (pycma evaluates "
+                f"strings as Python code, so none are accepted), got {type(value).__name__} {shown}"
             )
     return dict(options)
 
@@ -92,10 +100,12 @@ def unknown_cma_options(options: Mapping[str, Any]) -> dict[str, list[str]]:
     }
 
 
-def _is_plain(value: Any) -> bool:
+def _is_plain(value: Any, depth: int = 0) -> bool:
+    """A number, a bool or None, or a list of them nested at most twice (pycma's ``bounds`` is
+    ``[lower, upper]``, each a number or a list); finite or not, never a string."""
     if isinstance(value, (list, tuple)):
-        return all(_is_plain(v) for v in value)
-    return isinstance(value, (*_SCALARS, np.generic))
+        return depth < 2 and len(value) <= MAX_POPULATION and all(_is_plain(v, depth + 1) for v in value)
+    return value is None or isinstance(value, (bool, int, float, np.bool_, np.integer, np.floating))
 
 
 class CMAES(Strategy):
@@ -135,11 +145,15 @@ class CMAES(Strategy):
         if unknown:
             raise ValueError(f"unknown parameter(s) for strategy 'cmaes': {', '.join(unknown)}")
         if params["popsize"] is not None:
-            params["popsize"] = check_count(params["popsize"], "popsize", 2)
-        params["restarts"] = check_count(params["restarts"], "restarts", 0)
+            params["popsize"] = check_count(params["popsize"], "popsize", 2, MAX_POPULATION)
+        params["restarts"] = check_count(params["restarts"], "restarts", 0, MAX_RESTARTS)
         incpopsize = params["incpopsize"]
-        if isinstance(incpopsize, bool) or not isinstance(incpopsize, (int, float)) or not incpopsize >= 1:
-            raise ValueError(f"incpopsize must be a number >= 1, got {incpopsize!r}")
+        if (
+            isinstance(incpopsize, bool)
+            or not isinstance(incpopsize, (int, float))
+            or not 1 <= incpopsize <= MAX_INCPOPSIZE
+        ):
+            raise ValueError(f"incpopsize must be a number in [1, {MAX_INCPOPSIZE:g}], got {incpopsize!r}")
         params["incpopsize"] = float(incpopsize)
         params["cma_options"] = check_cma_options(params["cma_options"]) or None
         return params
@@ -220,8 +234,8 @@ class CMAES(Strategy):
             self._stopped = True
             return
         self._restart += 1
-        factor = self.params["incpopsize"] ** self._restart
-        self._es = self._make_es(max(2, int(self._popsize0 * factor)))
+        popsize = grown(self._popsize0, self.params["incpopsize"], self._restart, MAX_POPULATION)
+        self._es = self._make_es(max(2, popsize))
         self._policy = self._current_gaussian()
 
     def _current_gaussian(self) -> Gaussian:
@@ -280,13 +294,13 @@ class CMAES(Strategy):
         self._x0 = np.array(arrays["x0"], dtype=np.float64).reshape(self.dim)
         self._stds = np.array(arrays["stds0"], dtype=np.float64).reshape(self.dim)
         self._sigma0 = check_positive(float(state["sigma0"]), "cma.sigma0")
-        self._popsize0 = check_count(state["popsize0"], "cma.popsize0", 2)
-        self._restart = check_count(state["restart"], "cma.restart", 0)
+        self._popsize0 = check_count(state["popsize0"], "cma.popsize0", 2, MAX_POPULATION)
+        self._restart = check_count(state["restart"], "cma.restart", 0, self.params["restarts"])
         self._stopped = bool(state["stopped"])
         self._stop = dict(state.get("stop") or {})
         best = state.get("best_reward")
         self.best_reward = -math.inf if best is None else float(best)
-        self._es = self._make_es(check_count(state["popsize"], "cma.popsize", 2))
+        self._es = self._make_es(check_count(state["popsize"], "cma.popsize", 2, MAX_POPULATION))
         es_arrays = {key[4:]: value for key, value in arrays.items() if key.startswith("cma.")}
         _restore(self._es, state["kinds"], state["values"], es_arrays)
         if not hasattr(self._es, "timer"):  # pycma makes its wall-clock timer in the first ask
@@ -424,10 +438,31 @@ def _restore(es: Any, kinds: Any, values: Any, arrays: Mapping[str, np.ndarray])
         current = getattr(owner, attr, None)
         if current is not None and _classify(current) is None:
             raise ValueError(f"CMA-ES state: cma.{path} would replace pycma's {type(current).__name__}")
+        _check_same_type(path, current, value)
         if isinstance(current, np.ndarray) and isinstance(value, np.ndarray) and current.shape != value.shape:
             raise ValueError(f"CMA-ES state: cma.{path} has shape {value.shape}, pycma's has {current.shape}")
         setattr(owner, attr, value)
         restored[path] = value
+
+
+def _check_same_type(path: str, current: Any, value: Any) -> None:
+    """A restored value must be of the kind pycma's fresh instance holds there: a string where pycma
+    counts iterations (``countiter``) would only fail inside a later ``tell``. ``None`` in the fresh
+    instance (set later by pycma) takes any plain value; numbers take numbers."""
+    if current is None or isinstance(current, np.ndarray):
+        return
+    numbers = (int, float, np.integer, np.floating)
+    if isinstance(current, (bool, np.bool_)):
+        same = isinstance(value, (bool, np.bool_))
+    elif isinstance(current, numbers):
+        same = isinstance(value, numbers) and not isinstance(value, (bool, np.bool_))
+    elif isinstance(current, (list, tuple)):
+        same = isinstance(value, (list, tuple))
+    else:
+        same = isinstance(value, type(current))
+    if not same:
+        kind, given = type(current).__name__, type(value).__name__
+        raise ValueError(f"CMA-ES state: cma.{path} must be {kind} like pycma's, got {given}")
 
 
 def _restore_items(es: Any, path: str, value: Any) -> None:

@@ -19,10 +19,12 @@ import numpy as np
 from dreps_gym import Gaussian, update_policy
 from dreps_gym.adaptation import CENTRES, RATES, FitRule, advance_path, scale_within_bound
 from dreps_gym.dreps import KL_TOLERANCE
+from dreps_gym.limits import MAX_REUSE
 from dreps_gym.numerics import logsumexp_rows, mean_of
 from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
 from trainers.strategies.base import StrategyState
 from trainers.strategies.restarts import IpopRestarts
+from trainers.strategies.reuse import check_reuse_buffer
 
 REUSE_WEIGHTINGS = ("mixture", "none")
 #: ``variant="paper"`` reproduces the paper's algorithm exactly; ``"improved"`` is the default of nDREPS
@@ -83,7 +85,7 @@ class REPS(IpopRestarts):
     # ------------------------------------------------------------------ configuration
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
         params["epsilon"] = check_positive(params["epsilon"], "epsilon")
-        params["n_reuse"] = check_count(params["n_reuse"], "n_reuse")
+        params["n_reuse"] = check_count(params["n_reuse"], "n_reuse", 0, MAX_REUSE)
         params["kl_tolerance"] = check_non_negative(params["kl_tolerance"], "kl_tolerance")
         if params["reuse_weighting"] not in REUSE_WEIGHTINGS:
             raise ValueError(
@@ -112,7 +114,7 @@ class REPS(IpopRestarts):
     @property
     def _n_reuse(self) -> int:
         """How many earlier rollouts are kept: ``n_reuse``, grown with the population after restarts."""
-        return self._grown(self.params["n_reuse"])
+        return self._grown(self.params["n_reuse"], MAX_REUSE)
 
     # ------------------------------------------------------------------ ask / tell
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
@@ -243,11 +245,14 @@ class REPS(IpopRestarts):
         self._buffer_thetas = np.asarray(arrays["buffer_thetas"], dtype=np.float64).reshape(-1, self.dim)
         self._buffer_rewards = np.asarray(arrays["buffer_rewards"], dtype=np.float64)
         self._buffer_batch = np.asarray(arrays["buffer_batch"], dtype=np.int64)
+        state = data.get("restart")
+        if self.params["restarts"] and state is not None:
+            self._set_restart_state(state, arrays)
+        check_reuse_buffer(
+            self._buffer_thetas, self._buffer_rewards, self._buffer_batch, data["batch_ids"],
+            len(arrays["batch_means"]), self.n_updates, self._n_reuse,
+        )  # fmt: skip
         self._batch_policies = {
             int(i): Gaussian(m, c)
             for i, m, c in zip(data["batch_ids"], arrays["batch_means"], arrays["batch_covs"], strict=True)
         }
-        state = data.get("restart")
-        if not self.params["restarts"] or state is None:
-            return
-        self._set_restart_state(state, arrays)

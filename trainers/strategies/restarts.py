@@ -18,8 +18,9 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dreps_gym import Gaussian
+from dreps_gym.limits import MAX_INCPOPSIZE, MAX_POPULATION, MAX_RESTARTS, grown
 from dreps_gym.numerics import mean_of
-from dreps_gym.validation import check_count
+from dreps_gym.validation import check_count, check_non_negative
 from trainers.strategies.base import Strategy, StrategyState, check_population, largest_std
 
 #: A restarting run has converged when its largest std is below this fraction of the initial largest
@@ -60,10 +61,14 @@ class IpopRestarts(Strategy):
 
     @staticmethod
     def _validate_restarts(params: dict[str, Any]) -> dict[str, Any]:
-        params["restarts"] = check_count(params["restarts"], "restarts")
+        params["restarts"] = check_count(params["restarts"], "restarts", 0, MAX_RESTARTS)
         incpopsize = params["incpopsize"]
-        if isinstance(incpopsize, bool) or not isinstance(incpopsize, (int, float)) or not incpopsize >= 1:
-            raise ValueError(f"incpopsize must be a number >= 1, got {incpopsize!r}")
+        if (
+            isinstance(incpopsize, bool)
+            or not isinstance(incpopsize, (int, float))
+            or not 1 <= incpopsize <= MAX_INCPOPSIZE
+        ):
+            raise ValueError(f"incpopsize must be a number in [1, {MAX_INCPOPSIZE:g}], got {incpopsize!r}")
         params["incpopsize"] = float(incpopsize)
         return params
 
@@ -76,9 +81,10 @@ class IpopRestarts(Strategy):
             return None
         return max(1, self._grown(self._population0))
 
-    def _grown(self, value: int) -> int:
-        """``value`` × incpopsize per restart done: IPOP's growth of the population (and of the reuse)."""
-        return int(value * self.params["incpopsize"] ** self._restart)
+    def _grown(self, value: int, limit: int = MAX_POPULATION) -> int:
+        """``value`` × incpopsize per restart done: IPOP's growth of the population (and of the reuse),
+        never past ``limit`` (:mod:`dreps_gym.limits`)."""
+        return grown(value, self.params["incpopsize"], self._restart, limit)
 
     @property
     def optima(self) -> list[tuple[Gaussian, float]]:
@@ -184,15 +190,25 @@ class IpopRestarts(Strategy):
             raise ValueError("strategy state: 'restart' must be a mapping")
         self._initial = Gaussian(arrays["initial_mean"], arrays["initial_cov"])
         self._initial_std = largest_std(self._initial.cov)
-        self._restart = check_count(state["restart"], "restart.restart")
-        self._stopped = bool(state["stopped"])
+        self._restart = check_count(state["restart"], "restart.restart", 0, self.params["restarts"])
+        if not isinstance(state["stopped"], bool):
+            raise ValueError(f"restart.stopped must be true or false, got {state['stopped']!r}")
+        self._stopped = state["stopped"]
         self._stop = str(state.get("stop", ""))
         population0 = state.get("population0")
-        self._population0 = None if population0 is None else check_count(population0, "population0", 1)
-        self._run_range = float(state["run_range"])
+        self._population0 = (
+            None
+            if population0 is None
+            else check_count(population0, "restart.population0", 1, MAX_POPULATION)
+        )
+        self._run_range = check_non_negative(state["run_range"], "restart.run_range")
         self._run_best = np.asarray(arrays["run_best"], dtype=np.float64).reshape(-1)
         means = np.asarray(arrays["optima_means"], dtype=np.float64).reshape(-1, self.dim)
         covs = np.asarray(arrays["optima_covs"], dtype=np.float64).reshape(-1, self.dim, self.dim)
-        self._optima = [
-            (Gaussian(m, c), float(r)) for m, c, r in zip(means, covs, state["optima_rewards"], strict=True)
-        ]
+        rewards = state["optima_rewards"]
+        if not isinstance(rewards, list) or not len(rewards) == len(means) == len(covs) <= self._restart + 1:
+            raise ValueError(
+                f"restart.optima_rewards: {len(means)} optima are saved for {self._restart} restarts done; "
+                "optima_rewards, optima_means and optima_covs must hold one entry per converged run"
+            )
+        self._optima = [(Gaussian(m, c), float(r)) for m, c, r in zip(means, covs, rewards, strict=True)]
