@@ -128,13 +128,13 @@ def check_count(value: int, name: str, minimum: int = 0, maximum: int | None = N
     rounded). ``maximum`` is one of the documented bounds of :mod:`dreps_gym.limits`."""
     bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum:,}]"
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer {bound}, got {type(value).__name__} {_short(value)}")
+        raise ValueError(f"{name} must be an integer {bound}, got {type(value).__name__} {short_repr(value)}")
     if value < minimum or (maximum is not None and value > maximum):
-        raise ValueError(f"{name} must be an integer {bound}, got {_short(value)}")
+        raise ValueError(f"{name} must be an integer {bound}, got {short_repr(value)}")
     return int(value)
 
 
-def _short(value: object) -> str:
+def short_repr(value: object) -> str:
     """``repr(value)`` cut to 60 characters: a 100,000-digit integer must not fill the message."""
     if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
         return f"an integer of about {int(value.bit_length() * 0.30103)} digits"

@@ -4,11 +4,10 @@ Each entry is a file a user might be handed: a zip or JSON bomb, an ``.npy`` hea
 set to a value that breaks ``learn()`` later, a string pycma would evaluate. ``tests/test_untrusted_files.py``
 loads every one and expects one ``ValueError`` naming the file and the field.
 
-Run as a script to measure the time and peak memory of each refusal, each in a fresh process::
+Run as a script to measure the time and peak memory of each refusal (in a fresh process, imports done
+first; the peak is the RSS high-water mark over the RSS before, reset before each file)::
 
-    python tests/hostile_models.py [--filter NAME]
-
-(the peak is ``ru_maxrss`` after the refusal minus ``ru_maxrss`` before it, the imports done).
+    python tests/hostile_models.py
 """
 
 from __future__ import annotations
@@ -417,51 +416,60 @@ def _field_level(
 
 
 # ---------------------------------------------------------------------------------------------- measuring
-_MEASURE = """
-import resource, sys, time
-from trainers import EpisodicTrainer
-
-def status(key):
-    return next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith(key))
-
-for base in {bases!r}:  # warm: every import and first-use cost paid (pycma's too)
-    EpisodicTrainer.load(base, env={env!r})
-size = int(open("/proc/self/statm").read().split()[0]) * resource.getpagesize()
-resource.setrlimit(resource.RLIMIT_AS, (size + 2**30, size + 2**30))  # a regression cannot take the machine
-open("/proc/self/clear_refs", "w").write("5")  # resets the peak (VmHWM) to the current RSS
-before = status("VmRSS:")
-start = time.perf_counter()
-try:
-    EpisodicTrainer.load({path!r}, env={env!r})
-    outcome = "LOADED"
-except ValueError as err:
-    outcome = "ValueError"
-except BaseException as err:
-    outcome = type(err).__name__
-seconds = time.perf_counter() - start
-print(f"{{outcome}} {{seconds:.3f}} {{(status('VmHWM:') - before) / 1024:.1f}}")
-"""
+def _status(key: str) -> int:
+    """A ``/proc/self/status`` figure in KiB (``VmRSS``, ``VmHWM``: the peak since the last reset)."""
+    with open("/proc/self/status") as status:
+        return next(int(line.split()[1]) for line in status if line.startswith(key))
 
 
-def measure(corpus: list[Hostile], bases: list[Path]) -> list[tuple[str, str, float, float]]:
-    """``(name, outcome, seconds, peak MiB)`` of each refusal, each in a fresh process."""
+def refuse_all(corpus: list[Hostile], bases: list[Path]) -> list[dict[str, Any]]:
+    """Load every file (in this process, after warming up on ``bases``); the outcome of each refusal with
+    its time and peak memory (the RSS peak over the RSS before, reset before each file). Meant for a
+    child process: the address space is capped, so a regression fails instead of taking the machine."""
+    import resource
+    import time
+
+    from trainers import EpisodicTrainer
+
+    for base in bases:  # every import and first-use cost (pycma's too) paid before measuring
+        EpisodicTrainer.load(base, env=ENV).env.close()
+    size = int(Path("/proc/self/statm").read_text().split()[0]) * resource.getpagesize()
+    resource.setrlimit(resource.RLIMIT_AS, (size + 2**30, size + 2**30))
+    rows = []
+    for item in corpus:
+        Path("/proc/self/clear_refs").write_text("5")  # the peak (VmHWM) restarts from the current RSS
+        before, start = _status("VmRSS:"), time.perf_counter()
+        try:
+            EpisodicTrainer.load(item.path, env=ENV).env.close()
+            kind, message = "loaded", ""
+        except BaseException as err:
+            kind, message = type(err).__name__, str(err)
+        seconds = time.perf_counter() - start
+        peak = (_status("VmHWM:") - before) / 1024
+        rows.append({"name": item.name, "kind": kind, "message": message, "seconds": seconds, "mib": peak})
+    return rows
+
+
+def refuse_in_child(folder: Path, timeout: float = 600) -> list[dict[str, Any]]:
+    """Build the corpus in ``folder`` and run :func:`refuse_all` on it in a fresh process."""
     import os
     import subprocess
 
     root = Path(__file__).resolve().parents[1]
-    env = {**os.environ, "PYTHONPATH": str(root), "OPENBLAS_NUM_THREADS": "1"}
-    rows = []
-    for item in corpus:
-        code = _MEASURE.format(bases=[str(b) for b in bases], path=str(item.path), env=ENV)
-        try:
-            done = subprocess.run(
-                [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=root, timeout=120
-            )
-            outcome, seconds, peak = (done.stdout.split() or ["crashed", "nan", "nan"])[-3:]
-        except subprocess.TimeoutExpired:
-            outcome, seconds, peak = "timeout", "120", "nan"
-        rows.append((item.name, outcome, float(seconds), float(peak)))
-    return rows
+    code = (
+        "import json, sys; from pathlib import Path; import hostile_models as h; "
+        f"corpus = h.build_corpus(Path({str(folder)!r})); "
+        f"bases = sorted(Path({str(folder)!r}, 'bases').glob('*.zip')); "
+        "print(json.dumps(h.refuse_all(corpus, bases)))"
+    )
+    paths = [str(root), str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths), "OPENBLAS_NUM_THREADS": "1"}
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=root, timeout=timeout
+    )
+    if done.returncode != 0:
+        raise RuntimeError(f"the corpus process failed ({done.returncode}): {done.stderr[-3000:]}")
+    return json.loads(done.stdout.splitlines()[-1])
 
 
 if __name__ == "__main__":
@@ -469,13 +477,11 @@ if __name__ == "__main__":
     import tempfile
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--filter", default="", help="only the files whose name contains this")
-    args = parser.parse_args()
+    parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        corpus = [h for h in build_corpus(Path(tmp)) if args.filter in h.name]
-        rows = measure(corpus, sorted((Path(tmp) / "bases").glob("*.zip")))
+        rows = refuse_in_child(Path(tmp))
     print(f"{'file':34} {'outcome':12} {'seconds':>8} {'peak MiB':>9}")
-    for name, outcome, seconds, peak in rows:
-        print(f"{name:34} {outcome:12} {seconds:8.3f} {peak:9.1f}")
-    worst_time, worst_peak = max(r[2] for r in rows), max(r[3] for r in rows)
+    for row in rows:
+        print(f"{row['name']:34} {row['kind']:12} {row['seconds']:8.3f} {row['mib']:9.1f}")
+    worst_time, worst_peak = max(r["seconds"] for r in rows), max(r["mib"] for r in rows)
     print(f"{len(rows)} files; worst time {worst_time:.3f} s, worst peak {worst_peak:.1f} MiB")

@@ -32,6 +32,9 @@ from typing import Any
 
 import numpy as np
 
+from dreps_gym.limits import MAX_ENVS, MAX_POPULATION, MAX_SEEDS, MAX_UPDATES
+from dreps_gym.validation import short_repr
+
 #: Other strategy-like entries allowed under ``strategies`` (e.g. baselines): name -> parameter check,
 #: a callable raising ``ValueError``/``TypeError`` on bad parameters, or None to accept any mapping.
 EXTRA_STRATEGIES: dict[str, Callable[[Mapping[str, Any]], None] | None] = {}
@@ -51,19 +54,88 @@ class ConfigError(ValueError):
 
 def load_config(path: str | Path) -> dict[str, Any]:
     """Read a YAML config and return it validated, with defaults filled in."""
+    path = Path(path)
+    raw = read_yaml(path)
+    try:
+        return validate_config(raw)
+    except ConfigError as err:
+        raise ConfigError(f"{path}: {err}") from None
+
+
+#: A config file's size; the values it may expand to (a YAML alias repeats a value without copying it,
+#: so a 3 KB file can stand for 10⁹ values that the checks would then walk) and how deep they nest.
+MAX_CONFIG_BYTES = 1 << 20
+MAX_CONFIG_VALUES = 100_000
+MAX_CONFIG_DEPTH = 32
+
+
+def read_yaml(path: str | Path) -> Any:
+    """A YAML file's data (``yaml.safe_load``: no Python objects), its size bounded before it is read and
+    its expanded size and depth bounded before anything walks it; every flaw is one :class:`ConfigError`."""
     import yaml
 
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
+    size = path.stat().st_size
+    if size > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: {size:,} bytes; a config holds at most {MAX_CONFIG_BYTES:,}")
     try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML: {err}") from err
-    try:
-        return validate_config(raw)
-    except ConfigError as err:
-        raise ConfigError(f"{path}: {err}") from None
+        raw = yaml.load(path.read_text(encoding="utf-8"), Loader=_loader())
+    except (yaml.YAMLError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: not valid YAML: {' '.join(str(err).split())[:300]}") from err
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply (at most {MAX_CONFIG_DEPTH} levels)") from None
+    problem = _oversized(raw)
+    if problem:
+        raise ConfigError(f"{path}: {problem}")
+    return raw
+
+
+def _loader() -> type:
+    """``yaml.SafeLoader`` whose integers have at most 100 digits (``int()`` of 5,000 digits raises a
+    ``ValueError`` with no position; this names the line)."""
+    import yaml
+
+    class BoundedLoader(yaml.SafeLoader):
+        def construct_yaml_int(self, node: Any) -> int:
+            if len(str(node.value)) > 100:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"an integer of {len(str(node.value)):,} characters", node.start_mark
+                )
+            return super().construct_yaml_int(node)
+
+    BoundedLoader.add_constructor("tag:yaml.org,2002:int", BoundedLoader.construct_yaml_int)
+    return BoundedLoader
+
+
+def _oversized(value: Any) -> str | None:
+    """What makes ``value`` too big, counting every repetition an alias makes, or None.
+
+    The walk stops at the bound, so its cost is bounded whatever the aliases expand to.
+    """
+    budget = MAX_CONFIG_VALUES
+    stack: list[tuple[Any, tuple[Any, ...]]] = [(value, ())]
+    while stack:
+        node, path = stack.pop()
+        where = _dotted(path)
+        if len(path) > MAX_CONFIG_DEPTH:
+            return f"{where}: nested deeper than {MAX_CONFIG_DEPTH} levels"
+        if isinstance(node, (Mapping, list)):
+            budget -= len(node)
+            if budget < 0:
+                keys = _dotted(path[: next((i for i, k in enumerate(path) if isinstance(k, int)), len(path))])
+                return (
+                    f"{keys or '(top level)'}: the config expands to more than {MAX_CONFIG_VALUES:,} values "
+                    "(YAML aliases repeat a value; write the values out)"
+                )
+            items = node.items() if isinstance(node, Mapping) else enumerate(node)
+            stack.extend((item, (*path, key)) for key, item in items)
+    return None
+
+
+def _dotted(path: tuple[Any, ...]) -> str:
+    return "".join(f"[{k}]" if isinstance(k, int) else f"{'.' if i else ''}{k}" for i, k in enumerate(path))
 
 
 def validate_config(raw: Any) -> dict[str, Any]:
@@ -82,12 +154,12 @@ def validate_config(raw: Any) -> dict[str, Any]:
         "plugins": _plugins(raw.get("plugins", [])),
         "description": _text(raw.get("description", ""), "description"),
         "env": _env(raw["env"]),
-        "n_rollouts": _integer(raw["n_rollouts"], "n_rollouts", 1),
-        "updates": _integer(raw["updates"], "updates", 1),
+        "n_rollouts": _integer(raw["n_rollouts"], "n_rollouts", 1, MAX_POPULATION),
+        "updates": _integer(raw["updates"], "updates", 1, MAX_UPDATES),
         "init_std": _positive_or_list(raw.get("init_std", 1.0), "init_std"),
         "init_mean": _mean(raw.get("init_mean"), "init_mean"),
-        "n_envs": _integer(raw.get("n_envs", 1), "n_envs", 1),
-        "seeds": _integer(raw.get("seeds", 1), "seeds", 1),
+        "n_envs": _integer(raw.get("n_envs", 1), "n_envs", 1, MAX_ENVS),
+        "seeds": _integer(raw.get("seeds", 1), "seeds", 1, MAX_SEEDS),
         "threshold": _optional_number(raw.get("threshold"), "threshold"),
     }
     cfg["strategies"] = _strategies(raw["strategies"])
@@ -111,16 +183,19 @@ def _text(value: Any, key: str) -> str:
     return value
 
 
-def _integer(value: Any, key: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ConfigError(f"{key}: must be an integer >= {minimum}, got {value!r}")
+def _integer(value: Any, key: str, minimum: int, maximum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not minimum <= value <= maximum:
+        raise ConfigError(f"{key}: must be an integer in [{minimum}, {maximum:,}], got {short_repr(value)}")
     return value
 
 
 def _number(value: Any, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{key}: must be a finite number, got {value!r}")
-    return float(value)
+    number = float(value) if isinstance(value, float) else math.inf
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() <= 1000:
+        number = float(value)
+    if not math.isfinite(number):
+        raise ConfigError(f"{key}: must be a finite number, got {short_repr(value)}")
+    return number
 
 
 def _optional_number(value: Any, key: str) -> float | None:
@@ -184,6 +259,21 @@ def _check_env_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> None:
         return
     make_params = set(inspect.signature(gym.make).parameters) - {"id", "kwargs"}
     check_signature(target, {k: v for k, v in kwargs.items() if k not in make_params}, "env.kwargs")
+    _make_env_once(env_id, kwargs)
+
+
+def _make_env_once(env_id: str, kwargs: Mapping[str, Any]) -> None:
+    """Make the env (and close it) so that its own checks judge the values: ``dim: 1000000000`` is an
+    int like the default, and only the env knows its bound. Construction is cheap (no simulator
+    starts before the first rollout); an env whose extra is missing is left for the run to report."""
+    import gymnasium as gym
+
+    try:
+        gym.make(env_id, **kwargs).close()
+    except (gym.error.DependencyNotInstalled, ImportError):
+        return
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"env.kwargs: {' '.join(str(err).split())[:300]}") from None
 
 
 def _resolve_entry_point(entry: Any) -> Callable[..., Any] | None:

@@ -104,11 +104,9 @@ def job_list(config: Mapping[str, Any]) -> list[tuple[dict[str, Any], str, int, 
 
 
 def load_bench_config(path: Path) -> dict[str, Any]:
-    import yaml
+    from trainers.experiments.config import read_yaml
 
-    if not Path(path).is_file():
-        raise ValueError(f"config file not found: {path}")
-    data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise ValueError(f"{path}: a benchmark config must be a mapping")
     return data
