@@ -8,6 +8,12 @@ optimum usually has ν on its floor and ω at zero, which an active set captures
 A gradient or Hessian with inf or NaN entries (the dual overflows when a sample lies absurdly far from
 the policy) ends the solve with ``converged=False`` before it reaches LAPACK, whose least-squares
 routine can loop forever on such input; the caller then falls back.
+
+The work of one solve is bounded: at most ``max_evaluations`` objective calls, line-search trials
+included. A well-posed dual needs 5 (median) to ~30; one reward far above the others (10¹⁵⁰ among
+rewards of order 1) leaves an almost flat, unbounded direction along which Newton steps of 10¹¹ are cut
+back sixty halvings at a time, a thousand times per solve. Such a solve stops with
+:data:`EVALUATION_LIMIT`, and the caller falls back as for a non-finite Hessian.
 """
 
 from __future__ import annotations
@@ -24,6 +30,26 @@ _ARMIJO = 1e-4
 _ACTIVE_TOL = 1e-12
 #: The message of a solve stopped by a non-finite gradient or Hessian.
 NON_FINITE = "non-finite gradient or Hessian"
+#: The message of a solve stopped by its evaluation budget.
+EVALUATION_LIMIT = "evaluation limit reached"
+#: Objective calls one solve may make (see the module docstring).
+MAX_EVALUATIONS = 60
+
+
+class _Exhausted(Exception):
+    """The evaluation budget ran out (raised by the counting objective, caught by the solver)."""
+
+
+def _counted(objective: Objective, budget: int) -> Objective:
+    calls = [0]
+
+    def counted(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        calls[0] += 1
+        if calls[0] > budget:
+            raise _Exhausted
+        return objective(x)
+
+    return counted
 
 
 def _working_step(
@@ -55,6 +81,7 @@ def minimize_active_set(
     max_iter: int = 100,
     tol: float = 1e-11,
     released: Sequence[int] = (),
+    max_evaluations: int = MAX_EVALUATIONS,
 ) -> tuple[np.ndarray, bool, str]:
     """Minimise ``objective`` subject to ``rows @ x ≥ bounds`` from a feasible ``start``.
 
@@ -65,8 +92,28 @@ def minimize_active_set(
     The working set starts as the constraints active at ``start`` except those in ``released``: rows
     the optimum is expected to leave, which would otherwise cost one solve before they are dropped (a
     released row the step would cross is blocked and enters the working set as usual).
+
+    After ``max_evaluations`` objective calls the solve stops at its last accepted point with
+    :data:`EVALUATION_LIMIT`.
     """
     point = np.asarray(start, dtype=np.float64).copy()
+    accepted = [point]
+    try:
+        return _minimize(_counted(objective, max_evaluations), point, rows, bounds, max_iter, tol, released, accepted)
+    except _Exhausted:
+        return accepted[-1], False, EVALUATION_LIMIT
+
+
+def _minimize(
+    objective: Objective,
+    point: np.ndarray,
+    rows: np.ndarray,
+    bounds: np.ndarray,
+    max_iter: int,
+    tol: float,
+    released: Sequence[int],
+    accepted: list[np.ndarray],
+) -> tuple[np.ndarray, bool, str]:
     if (rows @ point < bounds - 1e-9 * (1.0 + np.abs(bounds))).any():
         return point, False, "infeasible start"
     active = np.flatnonzero(rows @ point - bounds <= _ACTIVE_TOL * (1.0 + np.abs(bounds)))
@@ -88,6 +135,7 @@ def minimize_active_set(
         point, (value, gradient, curvature), blocking = _line_search(
             objective, point, (value, gradient, curvature), step, rows, bounds, working
         )
+        accepted.append(point)
         if blocking is not None:
             working.append(blocking)
     return point, False, "iteration limit reached"

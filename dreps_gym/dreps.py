@@ -28,7 +28,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.optimize import minimize
 
-from dreps_gym.active_set import NON_FINITE, minimize_active_set
+from dreps_gym.active_set import EVALUATION_LIMIT, NON_FINITE, minimize_active_set
 from dreps_gym.adaptation import PAPER_FIT, FitRule
 from dreps_gym.gaussian import Gaussian, within_reach
 from dreps_gym.numerics import shifted_exp, softmax, solve_lower, symmetric_eigenvalues
@@ -401,8 +401,8 @@ def _solve(
     point, success, message = minimize_active_set(
         dual.evaluate, start, rows, offsets, released=attractor_rows
     )
-    if message == NON_FINITE:
-        return None, False, f"dual solver stopped: {NON_FINITE}"
+    if message in (NON_FINITE, EVALUATION_LIMIT):  # the caller falls back to REPS' weights
+        return None, False, f"dual solver stopped: {message}"
     if not success:  # a robust general-purpose solver as the second opinion
         try:
             point, success, message = _solve_slsqp(dual, start, bounds)
