@@ -150,3 +150,59 @@ def test_resume_skips_finished_runs_and_a_used_folder_is_refused(tmp_path: Path)
     changed = {**config, "strategies": {"reps": {"epsilon": 0.3}, "random": {}}}
     with pytest.raises(ValueError, match=r"different 'strategies\.reps'"):
         compare(changed, tmp_path, jobs=1, progress=False, resume=True)
+
+
+def test_resume_redoes_runs_whose_rows_are_invalid_and_says_so(tmp_path: Path) -> None:
+    """A garbage row, a 2-column row and a NaN reward: those runs are redone, the others kept."""
+    from trainers.experiments.compare import compare
+    from trainers.experiments.config import validate_config
+
+    config = validate_config({**fault_config([], seeds=2), "strategies": {"reps": {}, "random": {}}})
+    first = {(r.strategy, r.seed): r.curve for r in compare(config, tmp_path, jobs=1, progress=False)}
+    path = tmp_path / "curves.csv"
+    lines = path.read_text().splitlines()
+    reps0 = next(i for i, line in enumerate(lines) if line.startswith("reps,0,1,"))
+    random1 = next(i for i, line in enumerate(lines) if line.startswith("random,1,2,"))
+    lines[reps0] = "reps,0"
+    fields = lines[random1].split(",")
+    lines[random1] = ",".join([*fields[:4], "nan", *fields[5:]])
+    path.write_text("\n".join([*lines, "%%garbage%%,,,", ""]))
+    redone = compare(config, tmp_path, jobs=1, progress=False, resume=True)
+    assert sorted((r.strategy, r.seed) for r in redone) == [("random", 1), ("reps", 0)]
+    assert all(r.curve == first[r.strategy, r.seed] for r in redone)  # same seed, same numbers
+    rows = read_rows(path)
+    assert len(rows) == 4 * 3 and all(row["reward"] != "nan" for row in rows)
+    summary = (tmp_path / "summary.md").read_text()
+    assert "## resumed" in summary
+    assert "reps seed 0 redone: its rows in curves.csv were invalid (line" in summary
+    assert "2 columns instead of 7" in summary and "reward is nan" in summary
+    assert "1 row(s) of curves.csv that belong to no run were dropped" in summary
+    assert compare(config, tmp_path, jobs=1, progress=False, resume=True) == []  # all valid now
+
+
+def test_a_second_compare_on_the_same_folder_is_refused(tmp_path: Path) -> None:
+    """The first holds ``.compare.lock``; the second gets one line and exit 2, and no row is mixed."""
+    config = tmp_path / "faults.yaml"
+    config.write_text(yaml.safe_dump(fault_config(["slow"] * 4, seeds=4)), encoding="utf-8")
+    out = tmp_path / "out"
+    paths = [str(ROOT), str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths)}
+    command = [sys.executable, "-m", "dreps_gym", "compare", str(config), "--out", str(out), "--no-progress"]
+    first = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        lock = out / ".compare.lock"
+        while not (lock.is_file() and lock.read_text().startswith("pid")) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        second = subprocess.run(
+            [*command, "--resume"], cwd=tmp_path, env=env, capture_output=True, timeout=120
+        )
+        _, stderr = first.communicate(timeout=240)
+    finally:
+        first.kill()
+    lines = second.stderr.decode().strip().splitlines()
+    assert second.returncode == 2 and len(lines) == 1, second.stderr.decode()[-2000:]
+    assert "is in use by another comparison" in lines[0] and ".compare.lock" in lines[0]
+    assert first.returncode == 0, stderr.decode()[-2000:]
+    rows = read_rows(out / "curves.csv")
+    assert len(rows) == 8 * 3 and len({(r["strategy"], r["seed"], r["update"]) for r in rows}) == 24

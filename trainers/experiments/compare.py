@@ -25,6 +25,7 @@ Jobs run in worker processes owned by the runner (``backend="local"``), which it
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import fcntl
 import io
@@ -33,7 +34,7 @@ import math
 import os
 import shutil
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,11 +43,14 @@ import numpy as np
 from trainers.experiments.jobs import CSV_COLUMNS, RunResult, curve_rows, rollouts_to, run_job, warm_up
 from trainers.experiments.plotting import Curve, Panel, plot_panels, read_curves
 from trainers.experiments.pools import JobFailure, JobPool, make_pool, progress_bar
+from trainers.experiments.resume import check_finished_rows, write_atomic
 
 QUICK_SEEDS = 2
 QUICK_UPDATES = 4
 FAILURE_COLUMNS = ("strategy", "seed", "kind", "error")
 OUTPUTS = ("tb", "curves.csv", "curves.png", "summary.md", "failures.csv", "run.json")
+#: Held (``flock``) by the comparison writing into a folder: a second one given the same folder is refused.
+LOCK_FILE = ".compare.lock"
 #: The config keys a resumed folder must share with the config it is continued with.
 _RUN_KEYS = ("env", "n_rollouts", "updates", "init_std", "init_mean", "threshold")
 
@@ -91,14 +95,30 @@ def compare(
     if job_timeout is not None and not (isinstance(job_timeout, (int, float)) and job_timeout > 0):
         raise ValueError(f"job_timeout must be a positive number of seconds, got {job_timeout!r}")
     out = Path(out)
-    done = _prepare_out(out, config, resume, overwrite)
+    with _exclusive(out):
+        return _compare(config, out, names, n_seeds, jobs, backend, progress, job_timeout, resume, overwrite)
+
+
+def _compare(
+    config: Mapping[str, Any],
+    out: Path,
+    names: list[str],
+    n_seeds: int,
+    jobs: int,
+    backend: str,
+    progress: bool,
+    job_timeout: float | None,
+    resume: bool,
+    overwrite: bool,
+) -> list[RunResult]:
+    done, notes = _prepare_out(out, config, resume, overwrite)
     # seed-major order: every strategy gets runs early (an interruption leaves comparable data) and the
     # progress bar's rate mixes cheap and costly strategies
     tasks = [(name, seed) for seed in range(n_seeds) for name in names if (name, seed) not in done]
     for name, seed in tasks:  # leftovers of an interrupted attempt would shift the TensorBoard suffix
         for stale in (out / "tb").glob(f"{name}_seed{seed}_*"):
             shutil.rmtree(stale)
-    runner = _Runner(config, out, names, jobs, progress)
+    runner = _Runner(config, out, names, jobs, progress, notes)
     try:
         runner.run(tasks, make_pool(backend, jobs, run_job, warm_up), job_timeout)
     except KeyboardInterrupt:
@@ -141,8 +161,11 @@ def _changed_key(before: Mapping[str, Any], now: Mapping[str, Any]) -> str | Non
     return changed[0] if changed else None
 
 
-def _prepare_out(out: Path, config: Mapping[str, Any], resume: bool, overwrite: bool) -> set[tuple[str, int]]:
-    """Make ``out`` ready; return the (strategy, seed) runs already done there (only with ``resume``)."""
+def _prepare_out(
+    out: Path, config: Mapping[str, Any], resume: bool, overwrite: bool
+) -> tuple[set[tuple[str, int]], list[str]]:
+    """Make ``out`` ready; return the (strategy, seed) runs already done there (only with ``resume``)
+    and what resuming had to say about the rows it found (see :func:`check_finished_rows`)."""
     if resume and overwrite:
         raise ValueError("resume and overwrite exclude each other")
     existing = [name for name in OUTPUTS if (out / name).exists()]
@@ -168,9 +191,9 @@ def _prepare_out(out: Path, config: Mapping[str, Any], resume: bool, overwrite: 
     meta.write_text(json.dumps(record, indent=1), encoding="utf-8")
     csv_path = out / "curves.csv"
     if not resume or not csv_path.is_file():
-        return set()
+        return set(), []
     _drop_torn_line(csv_path)
-    return {(c.strategy, c.seed) for c in read_curves(csv_path)}
+    return check_finished_rows(csv_path)
 
 
 def env_optimum(config: Mapping[str, Any]) -> float | None:
@@ -188,6 +211,30 @@ def env_optimum(config: Mapping[str, Any]) -> float | None:
         env.close()
 
 
+@contextlib.contextmanager
+def _exclusive(out: Path) -> Iterator[None]:
+    """Hold ``out``'s lock file for the whole comparison; refuse if another process holds it."""
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / LOCK_FILE).open("a+", encoding="utf-8") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise ValueError(
+                f"out: {out} is in use by another comparison ({holder}, lock {out / LOCK_FILE}); wait for it "
+                "to finish or choose another --out"
+            ) from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()}\n")
+        handle.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 def _drop_torn_line(path: Path) -> None:
     """Cut a half-written last line (a run killed mid-append cannot happen, a disk full can)."""
     data = path.read_bytes()
@@ -199,8 +246,17 @@ def _drop_torn_line(path: Path) -> None:
 class _Runner:
     """Schedules the jobs on a pool and writes each outcome the moment it arrives."""
 
-    def __init__(self, config: Mapping[str, Any], out: Path, names: list[str], jobs: int, progress: bool):
+    def __init__(
+        self,
+        config: Mapping[str, Any],
+        out: Path,
+        names: list[str],
+        jobs: int,
+        progress: bool,
+        notes: list[str],
+    ) -> None:
         self.config, self.out, self.names, self.jobs, self.progress = config, out, names, jobs, progress
+        self.notes = notes
         self.results: list[RunResult] = []
         self.failures: list[JobFailure] = []
         self.missing: list[tuple[str, int]] = []
@@ -244,8 +300,9 @@ class _Runner:
             self.jobs,
             failures=self.failures,
             missing=self.missing if interrupted else (),
+            notes=self.notes,
         )
-        _write_atomic(self.out / "summary.md", text)
+        write_atomic(self.out / "summary.md", text)
         return curves
 
     def finish(self, interrupted: bool) -> None:
@@ -278,12 +335,6 @@ def _append_locked(path: Path, rows: list[list[Any]], header: Sequence[str] | No
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    temporary = path.with_name(f".{path.name}.tmp")
-    temporary.write_text(text, encoding="utf-8")
-    os.replace(temporary, path)
-
-
 def summary_markdown(
     curves: Sequence[Curve],
     config: Mapping[str, Any],
@@ -291,8 +342,10 @@ def summary_markdown(
     jobs: int,
     failures: Sequence[JobFailure] = (),
     missing: Sequence[tuple[str, int]] = (),
+    notes: Sequence[str] = (),
 ) -> str:
-    """The Markdown summary of the runs in ``curves`` (all of the folder's, resumed ones included)."""
+    """The Markdown summary of the runs in ``curves`` (all of the folder's, resumed ones included);
+    ``notes`` (what ``--resume`` found and redid) close it."""
     threshold = config.get("threshold")
     lines = [
         f"# {config['name']}: comparison",
@@ -315,6 +368,8 @@ def summary_markdown(
     lines += [_summary_row(name, runs, threshold) for name, runs in groups.items()]
     lines += _unsuccessful_lines(groups, threshold)
     lines += _failure_lines(failures, missing)
+    if notes:
+        lines += ["", "## resumed", "", *(f"- {note}" for note in notes)]
     return "\n".join([*lines, ""])
 
 
