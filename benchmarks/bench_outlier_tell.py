@@ -23,12 +23,14 @@ import argparse
 import copy
 import time
 import warnings
+from typing import Any
 
 import numpy as np
 
 from trainers.strategies import make_strategy
 
 OUTLIER = 1e150
+HEADER = "| strategy | D | N | usual tell (ms, median) | outlier tell (ms, worst) | worst ratio | stopped |"
 CASES = [("dreps", 2, n) for n in (2, 3, 5, 10, 20)] + [("ndreps", 2, 5), ("dreps", 5, 10), ("dreps", 10, 20)]
 
 
@@ -36,7 +38,7 @@ def reward(thetas: np.ndarray) -> np.ndarray:
     return -np.abs(thetas - 1.0).sum(axis=1)
 
 
-def _median_tell(strategy: object, thetas: np.ndarray, rewards: np.ndarray, repeats: int) -> tuple[float, dict]:
+def _median_tell(strategy: Any, thetas: np.ndarray, rewards: np.ndarray, repeats: int) -> tuple[float, dict]:
     times, info = [], {}
     for _ in range(repeats):
         fresh = copy.deepcopy(strategy)
@@ -66,7 +68,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     args = parser.parse_args()
     warnings.simplefilter("ignore")  # the 1e150 row overflows intermediate sums on purpose
-    print(f"| strategy | D | N | usual tell (ms, median) | outlier tell (ms, worst) | worst ratio | solver stopped |")
+    print(HEADER)
     print("|---|---|---|---|---|---|---|")
     worst = 0.0
     for name, dim, n in CASES:

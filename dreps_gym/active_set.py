@@ -36,7 +36,7 @@ EVALUATION_LIMIT = "evaluation limit reached"
 MAX_EVALUATIONS = 60
 
 
-class _Exhausted(Exception):
+class _BudgetExhaustedError(Exception):
     """The evaluation budget ran out (raised by the counting objective, caught by the solver)."""
 
 
@@ -46,7 +46,7 @@ def _counted(objective: Objective, budget: int) -> Objective:
     def counted(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         calls[0] += 1
         if calls[0] > budget:
-            raise _Exhausted
+            raise _BudgetExhaustedError
         return objective(x)
 
     return counted
@@ -99,8 +99,9 @@ def minimize_active_set(
     point = np.asarray(start, dtype=np.float64).copy()
     accepted = [point]
     try:
-        return _minimize(_counted(objective, max_evaluations), point, rows, bounds, max_iter, tol, released, accepted)
-    except _Exhausted:
+        counted = _counted(objective, max_evaluations)
+        return _minimize(counted, point, rows, bounds, max_iter, tol, released, accepted)
+    except _BudgetExhaustedError:
         return accepted[-1], False, EVALUATION_LIMIT
 
 

@@ -97,14 +97,51 @@ def test_a_job_that_raises_exits_or_hangs_is_recorded_and_the_others_go_on(tmp_p
     assert (tmp_path / "curves.png").stat().st_size > 10_000
 
 
-def test_sigint_midway_stops_cleanly_and_keeps_what_finished(tmp_path: Path) -> None:
+def _compare_process(tmp_path: Path, faults: list[str]) -> tuple[subprocess.Popen, Path]:
+    """``python -m dreps_gym compare`` of a fault config, started now; returns it and its --out."""
     config = tmp_path / "faults.yaml"
-    config.write_text(yaml.safe_dump(fault_config(["slow"] * 6, seeds=6)), encoding="utf-8")
+    config.write_text(yaml.safe_dump(fault_config(faults, seeds=len(faults))), encoding="utf-8")
     out = tmp_path / "out"
     paths = [str(ROOT), str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths)}
     command = [sys.executable, "-m", "dreps_gym", "compare", str(config), "--out", str(out), "--no-progress"]
     process = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    return process, out
+
+
+@pytest.mark.parametrize("delay", [0.3, 1.0, 2.5])
+def test_sigint_early_exits_130_without_a_traceback(delay: float, tmp_path: Path) -> None:
+    """During the imports (``import dreps_gym`` takes ~1 s, torch and SB3 more): 130, one line."""
+    process, _ = _compare_process(tmp_path, ["slow"] * 2)
+    try:
+        time.sleep(delay)
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert process.returncode == 130, stderr.decode()[-2000:]
+    assert b"Traceback" not in stderr
+
+
+def test_sigint_late_exits_130_or_finishes(tmp_path: Path) -> None:
+    """After the last run is written (the summary and the figure are being made): 130, or 0 if it was
+    already done; never killed by the signal, never a traceback."""
+    process, out = _compare_process(tmp_path, ["none"] * 2)
+    try:
+        deadline = time.monotonic() + 120
+        while not _has_rows(out / "curves.csv", 4) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert process.returncode in (0, 130), stderr.decode()[-2000:]
+    assert b"Traceback" not in stderr
+    assert len(read_rows(out / "curves.csv")) == 4 * 3
+
+
+def test_sigint_midway_stops_cleanly_and_keeps_what_finished(tmp_path: Path) -> None:
+    process, out = _compare_process(tmp_path, ["slow"] * 6)
     try:
         deadline = time.monotonic() + 120
         while not _has_rows(out / "curves.csv", 2) and time.monotonic() < deadline:

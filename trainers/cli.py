@@ -12,10 +12,13 @@ import time).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -241,13 +244,48 @@ def _add_plot(sub: Any) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m dreps_gym`` and the ``dreps-gym`` console script; returns the exit code.
 
-    User errors (bad config, bad option, missing extra) print one line, never a traceback.
+    User errors (bad config, bad option, missing extra) print one line, never a traceback. Ctrl-C exits
+    130 at any moment: the handler is installed before anything else runs (a second Ctrl-C during the
+    clean-up exits at once, also 130).
     """
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 2
+    with _interrupts_exit_130():
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            if args.command is None:
+                parser.print_help()
+                return 2
+            return _run(args)
+        except KeyboardInterrupt:
+            print("dreps-gym: interrupted", file=sys.stderr)
+            return 130
+
+
+@contextlib.contextmanager
+def _interrupts_exit_130() -> Iterator[None]:
+    """The first SIGINT raises ``KeyboardInterrupt`` (commands clean up and exit 130); a second one ends
+    the process at once with 130. The previous handler comes back afterwards (``main`` may be called
+    in-process, by tests)."""
+
+    def interrupted(signum: int, frame: Any) -> None:
+        signal.signal(signal.SIGINT, again)
+        raise KeyboardInterrupt
+
+    def again(signum: int, frame: Any) -> None:
+        print("dreps-gym: interrupted again; exiting now", file=sys.stderr, flush=True)
+        os._exit(130)
+
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signals reach the main thread only
+        return
+    previous = signal.signal(signal.SIGINT, interrupted)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args))
     except ModuleNotFoundError as err:
@@ -258,9 +296,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, TypeError) as err:  # ConfigError is a ValueError: a user-facing problem
         print(f"dreps-gym: error: {' '.join(str(err).split())}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("dreps-gym: interrupted", file=sys.stderr)
-        return 130
 
 
 def _option(value: int | None, name: str, minimum: int) -> int | None:
