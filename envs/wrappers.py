@@ -46,54 +46,12 @@ from gymnasium import spaces
 from dreps_gym.limits import MAX_BASIS, MAX_DIM, MAX_ENVS, MAX_EPISODE_STEPS, MAX_EPISODES
 from envs import checks
 from envs.episodic import BatchInfo, EpisodicEnv
+from envs.normalizer import RunningNormalizer, observation_statistics
 from envs.policies import Policy, default_horizon, make_policy
 
 VECTORIZATION_MODES = (None, "sync", "async")
 _SEED_HIGH = 2**31 - 1
 MUJOCO_HINT = "the MuJoCo tasks need the mujoco extra: pip install 'dreps-gym[mujoco]'"
-
-
-# ---------------------------------------------------------------------------------------------- normaliser
-class RunningNormalizer:
-    """Running mean and variance of observations (count, mean, M2), merged with Chan et al.'s formula."""
-
-    def __init__(self, dim: int) -> None:
-        self.count = 0.0
-        self.mean = np.zeros(dim)
-        self.m2 = np.zeros(dim)
-
-    def scale(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(μ, σ)`` to normalise with; σ = 1 where the variance is (nearly) zero, as in ARS."""
-        if self.count < 2:
-            return np.zeros_like(self.mean), np.ones_like(self.mean)
-        std = np.sqrt(self.m2 / self.count)
-        return self.mean.copy(), np.where(std < 1e-8, 1.0, std)
-
-    def merge(self, count: float, mean: np.ndarray, m2: np.ndarray) -> None:
-        """Add the statistics of another set of observations."""
-        if count <= 0:
-            return
-        total = self.count + count
-        delta = mean - self.mean
-        self.mean = self.mean + delta * (count / total)
-        self.m2 = self.m2 + m2 + delta**2 * (self.count * count / total)
-        self.count = total
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        return {"count": np.array(self.count), "mean": self.mean.copy(), "m2": self.m2.copy()}
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        try:
-            count = float(np.asarray(state["count"]))
-            mean = np.array(state["mean"], dtype=np.float64)
-            m2 = np.array(state["m2"], dtype=np.float64)
-        except (KeyError, TypeError) as err:
-            raise ValueError(f"normalizer state must map count, mean and m2 to numbers: {err}") from None
-        if mean.shape != self.mean.shape or m2.shape != self.mean.shape:
-            raise ValueError(f"normalizer state: mean and m2 must have shape {self.mean.shape}")
-        if not (np.isfinite(count) and count >= 0 and np.all(np.isfinite(mean)) and np.all(m2 >= 0)):
-            raise ValueError("normalizer state: count must be >= 0, mean finite and m2 finite and >= 0")
-        self.count, self.mean, self.m2 = count, mean, m2
 
 
 # ---------------------------------------------------------------------------------------------- episodes
@@ -105,7 +63,8 @@ class RolloutResult:
     env_steps: int
     obs_count: float
     obs_mean: np.ndarray
-    obs_m2: np.ndarray
+    obs_m2: np.ndarray  # in units of obs_unit² (:mod:`envs.normalizer`)
+    obs_unit: np.ndarray
 
 
 def run_episodes(
@@ -130,16 +89,16 @@ def run_episodes(
             t += 1
             done = terminated or truncated
             states.append(np.asarray(obs, dtype=np.float64))
+        episode = np.stack(states)
+        if not np.all(np.isfinite(episode)):  # checked first: a NaN observation makes a NaN action
+            raise RuntimeError(f"the episode with seed {seed} returned a non-finite observation")
         if not np.isfinite(total):
             raise RuntimeError(f"the episode with seed {seed} returned a non-finite return {total}")
         returns.append(total)
         steps += t
-        visited.append(np.stack(states))
-    states_all = np.concatenate(visited)
-    mean = states_all.mean(axis=0)
-    return RolloutResult(
-        float(np.mean(returns)), steps, float(len(states_all)), mean, ((states_all - mean) ** 2).sum(axis=0)
-    )
+        visited.append(episode)
+    count, mean, m2, unit = observation_statistics(np.concatenate(visited))
+    return RolloutResult(float(np.mean(returns)), steps, count, mean, m2, unit)
 
 
 def policy_controller(
@@ -278,7 +237,7 @@ class EpisodicWrapper(EpisodicEnv):
         results = self._run_vectorized(jobs) if self.vectorization_mode else self._run_here(jobs)
         if self.update_normalizer:
             for result in results:
-                self.normalizer.merge(result.obs_count, result.obs_mean, result.obs_m2)
+                self.normalizer.merge(result.obs_count, result.obs_mean, result.obs_m2, result.obs_unit)
         rewards = np.array([r.mean_return for r in results])
         return rewards, {"env_steps": np.array([r.env_steps for r in results], dtype=np.int64)}
 

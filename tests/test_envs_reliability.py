@@ -8,6 +8,7 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium import spaces
 from gymnasium.error import ClosedEnvironmentError
 
 import dreps_gym  # noqa: F401  (registers the ids)
@@ -295,3 +296,73 @@ def test_bottle_modules_import_one_way() -> None:
 def test_a_task_without_motion_says_so() -> None:
     with pytest.raises(NotImplementedError, match="MultimodalEnv"):
         MultimodalEnv().render_trajectory(np.zeros(2))
+
+
+# ------------------------------------------------------------------------------------- huge observations
+class _HugeObservationEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Observations of order ``scale`` in an unbounded Box; the reward is finite whatever θ is."""
+
+    observation_space = spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64)
+    action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+
+    def __init__(self, scale: float = 1e200) -> None:
+        self.scale = scale
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return self.scale * self.np_random.normal(size=2), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        observation = self.scale * self.np_random.normal(size=2)
+        return observation, -float(np.sum(np.square(action))), False, False, {}
+
+
+@pytest.mark.parametrize("scale", [1e200, 1e300, 3e307])
+def test_huge_finite_observations_are_normalised_without_overflow(scale: float) -> None:
+    """Chan's merge squared the mean difference: 1e200 observations gave a NaN policy input, reported
+    as the env's "non-finite return nan". The statistics are kept in power-of-two units now."""
+    from envs.wrappers import EpisodicWrapper
+
+    env = EpisodicWrapper(_HugeObservationEnv(scale), policy="linear", max_episode_steps=5)
+    env.reset(seed=0)
+    thetas = np.random.default_rng(0).normal(size=(4, env.param_dim))
+    for _ in range(3):
+        rewards, _ = env.evaluate_batch(thetas)
+        assert np.all(np.isfinite(rewards))
+    mean, std = env.observation_scale()
+    assert np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(std > scale / 100)
+    restored = EpisodicWrapper(_HugeObservationEnv(scale), policy="linear", max_episode_steps=5)
+    restored.set_normalizer_state(env.get_normalizer_state())
+    np.testing.assert_array_equal(restored.observation_scale()[1], std)
+
+
+def test_ordinary_observations_give_the_plain_formulas_bit_for_bit() -> None:
+    """Below 2^400 the units stay 1: the merged statistics equal the textbook ones exactly."""
+    from envs.normalizer import RunningNormalizer, observation_statistics
+
+    rng = np.random.default_rng(3)
+    batches = [rng.normal(loc=5.0, scale=3.0, size=(n, 3)) for n in (7, 1, 12)]
+    normalizer = RunningNormalizer(3)
+    for batch in batches:
+        normalizer.merge(*observation_statistics(batch))
+    assert np.all(normalizer.unit == 1.0)
+    count, mean, m2 = 0.0, np.zeros(3), np.zeros(3)
+    for batch in batches:  # Chan et al.'s merge written out, as before the units existed
+        n, m = float(len(batch)), batch.mean(axis=0)
+        delta, total = m - mean, count + n
+        mean, m2 = (
+            mean + delta * (n / total),
+            m2 + ((batch - m) ** 2).sum(axis=0) + delta**2 * (count * n / total),
+        )
+        count = total
+    np.testing.assert_array_equal(normalizer.mean, mean)
+    np.testing.assert_array_equal(normalizer.m2, m2)
+
+
+def test_a_non_finite_observation_is_named_not_the_return() -> None:
+    from envs.wrappers import EpisodicWrapper
+
+    env = EpisodicWrapper(_HugeObservationEnv(np.inf), policy="linear", max_episode_steps=5)
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="returned a non-finite observation"):
+        env.evaluate_batch(np.zeros((1, env.param_dim)))
