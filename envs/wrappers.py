@@ -35,6 +35,7 @@ and the returns out, never one message per env step.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -267,10 +268,35 @@ class EpisodicWrapper(EpisodicEnv):
         rounds = [jobs[start : start + size] for start in range(0, len(jobs), size)]
         out: list[RolloutResult] = []
         for chunk in self._progress(rounds, len(rounds)):
-            vec.set_attr("jobs", [tuple(chunk[i * per_worker : (i + 1) * per_worker]) for i in range(k)])
-            for results in vec.call("run_jobs"):
-                out.extend(results)
+            try:
+                vec.set_attr("jobs", [tuple(chunk[i * per_worker : (i + 1) * per_worker]) for i in range(k)])
+                for results in vec.call("run_jobs"):
+                    out.extend(results)
+            except (EOFError, BrokenPipeError, ConnectionResetError) as err:
+                raise self._worker_died(len(out), per_worker) from err
         return out
+
+    def _worker_died(self, first_row: int, per_worker: int) -> RuntimeError:
+        """The error for a vector-env worker that died mid-round (an ``os._exit`` or a crash in the env):
+        which worker, its exit code and the first θ (row of the batch) it was given. The broken vector
+        env is dropped; the next batch starts a fresh one."""
+        vec, self._vector_env = self._vector_env, None
+        processes = list(getattr(vec, "processes", []))
+        deadline = time.monotonic() + 5.0
+        while not any(p.exitcode is not None for p in processes) and time.monotonic() < deadline:
+            time.sleep(0.01)  # the pipe closes as the worker exits; its exit code follows at once
+        dead = next((i for i, p in enumerate(processes) if p.exitcode is not None), None)
+        for process in processes:  # its close() would wait for the dead worker's answer: end them here
+            if process.is_alive():
+                process.terminate()
+            process.join(timeout=5)
+        for pipe in getattr(vec, "parent_pipes", []):
+            pipe.close()
+        vec.closed = True
+        if dead is None:
+            return RuntimeError("a rollout worker stopped answering while evaluating this batch")
+        code, row = processes[dead].exitcode, first_row + dead * per_worker
+        return RuntimeError(f"rollout worker {dead} died (exit code {code}) while evaluating θ #{row}")
 
     def _vector(self) -> gym.vector.VectorEnv:
         if self._vector_env is None:

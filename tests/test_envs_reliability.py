@@ -3,7 +3,11 @@ close, K equal optima in D dimensions, motion frames, reward thresholds of the s
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from collections.abc import Callable
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -366,3 +370,86 @@ def test_a_non_finite_observation_is_named_not_the_return() -> None:
     env.reset(seed=0)
     with pytest.raises(RuntimeError, match="returned a non-finite observation"):
         env.evaluate_batch(np.zeros((1, env.param_dim)))
+
+
+# ---------------------------------------------------------------------------------------------- dead workers
+class _DyingEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Exits its process (code 3) when an action reaches the bound: a crash inside the env's C code."""
+
+    observation_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+    action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return np.zeros(1), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if np.any(np.abs(action) >= 1.0):
+            os._exit(3)
+        return np.zeros(1), 0.0, False, False, {}
+
+
+def test_a_dead_vector_env_worker_is_named_with_its_exit_code_and_theta() -> None:
+    """A bare EOFError before; now which worker, its exit code and the first θ it was evaluating."""
+    from envs.wrappers import EpisodicWrapper
+
+    if "test/Dying-v0" not in gym.registry:
+        gym.register(id="test/Dying-v0", entry_point=_DyingEnv, max_episode_steps=5)
+    env = EpisodicWrapper("test/Dying-v0", policy="rbf", n_basis=2, vectorization_mode="async", num_workers=2)
+    try:
+        env.reset(seed=0)
+        thetas = np.zeros((4, env.param_dim))
+        assert np.all(env.evaluate_batch(thetas)[0] == 0.0)
+        thetas[2] = 100.0  # row 2: the second round's first row, worker 0's
+        with pytest.raises(
+            RuntimeError, match=r"rollout worker 0 died \(exit code 3\) while evaluating θ #2"
+        ):
+            env.evaluate_batch(thetas)
+        assert np.all(env.evaluate_batch(np.zeros((4, env.param_dim)))[0] == 0.0)  # a fresh vector env
+    finally:
+        env.close()
+
+
+# ---------------------------------------------------------------------------------------------- make / close
+WAM_CYCLES = """
+import os, sys
+import gymnasium as gym
+import numpy as np
+import dreps_gym
+
+def fds():
+    return len(os.listdir("/proc/self/fd"))
+
+def rss():
+    return next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmRSS"))
+
+def cycle():
+    env = gym.make("dreps_gym/WamBottles-v0", backend="pybullet")
+    env.reset(seed=0)
+    env.step(np.zeros(env.action_space.shape))
+    env.close()
+
+warm, cycles = int(sys.argv[1]), int(sys.argv[2])
+for _ in range(warm):
+    cycle()
+before = (fds(), rss())
+for _ in range(cycles):
+    cycle()
+print(*before, fds(), rss())
+"""
+
+
+def test_wam_make_close_cycles_keep_descriptors_and_memory_flat() -> None:
+    """Each make/step/close of the PyBullet task connects and disconnects a physics server: nothing may
+    stay behind. In a fresh process (a clean RSS signal): 10 warm-up cycles, then 50 more.
+    ``python -c "$WAM_CYCLES" 10 500`` gives the 500-cycle figure."""
+    pytest.importorskip("pybullet")
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root), "OPENBLAS_NUM_THREADS": "1"}
+    done = subprocess.run(
+        [sys.executable, "-c", WAM_CYCLES, "10", "50"], capture_output=True, text=True, env=env, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    fds_before, rss_before, fds_after, rss_after = map(int, done.stdout.split())
+    assert fds_after == fds_before
+    assert abs(rss_after - rss_before) <= 0.05 * rss_before, (rss_before, rss_after)
