@@ -248,3 +248,50 @@ def _weights(low: object = (), high: object = (), nu_min: object = 0.0) -> objec
 def test_bad_arguments_are_named(call, name: str) -> None:
     with pytest.raises(ValueError, match=rf"\b{name}\b"):
         call()
+
+
+# ------------------------------------------------------------------------------------------ bounded work
+def test_the_active_set_solver_stops_at_its_evaluation_budget() -> None:
+    """Newton on Σx⁴ from far away converges only linearly: without a budget it would spend its 100
+    iterations; it stops after MAX_EVALUATIONS objective calls instead, saying so."""
+    from dreps_gym.active_set import EVALUATION_LIMIT, MAX_EVALUATIONS
+
+    calls = []
+
+    def quartic(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        calls.append(1)
+        return float(np.sum(x**4)), 4.0 * x**3, np.diag(12.0 * x**2)
+
+    _, converged, message = minimize_active_set(quartic, np.full(2, 1e30), np.eye(2), np.full(2, -1e31))
+    assert not converged and message == EVALUATION_LIMIT and len(calls) == MAX_EVALUATIONS
+
+
+def test_one_reward_row_at_1e150_costs_a_bounded_tell() -> None:
+    """One reward of 1e150 among rewards of order 1 made a DREPS tell 50-5,000x slower (a thousand
+    line searches); now each dual solve stops at its budget and the rung falls back to REPS' weights.
+    ``benchmarks/bench_outlier_tell.py`` measures the ratio (within 10x); here a generous bound."""
+    import copy
+    import time
+
+    def reward(thetas: np.ndarray) -> np.ndarray:
+        return -np.abs(thetas - 1.0).sum(axis=1)
+
+    strategy = make_strategy("dreps", np.zeros(2), np.eye(2), seed=18)
+    for _ in range(5):
+        thetas = strategy.ask(2)
+        strategy.tell(thetas, reward(thetas))
+    thetas = strategy.ask(2)
+    rewards = reward(thetas)
+    spiked = rewards.copy()
+    spiked[np.argmin(rewards)] = 1e150
+
+    def seconds(values: np.ndarray) -> float:
+        fresh = copy.deepcopy(strategy)
+        start = time.perf_counter()
+        fresh.tell(thetas, values)
+        assert_sound(fresh, strategy.policy, EPSILON * 1.1)
+        return time.perf_counter() - start
+
+    usual = float(np.median([seconds(rewards) for _ in range(9)]))
+    outlier = min(seconds(spiked) for _ in range(3))
+    assert outlier < 30 * usual + 0.02, (usual, outlier)
