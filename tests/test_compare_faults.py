@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -109,16 +110,24 @@ def _compare_process(tmp_path: Path, faults: list[str]) -> tuple[subprocess.Pope
     return process, out
 
 
+def _interrupt_when(process: subprocess.Popen, ready: Callable[[], bool], poll: float) -> bytes:
+    """Send SIGINT once ``ready()`` (or after 120 s), wait for the process; its stderr."""
+    try:
+        deadline = time.monotonic() + 120
+        while not ready() and time.monotonic() < deadline:
+            time.sleep(poll)
+        process.send_signal(signal.SIGINT)
+        return process.communicate(timeout=60)[1]
+    finally:
+        process.kill()
+
+
 @pytest.mark.parametrize("delay", [0.3, 1.0, 2.5])
 def test_sigint_early_exits_130_without_a_traceback(delay: float, tmp_path: Path) -> None:
     """During the imports (``import dreps_gym`` takes ~1 s, torch and SB3 more): 130, one line."""
     process, _ = _compare_process(tmp_path, ["slow"] * 2)
-    try:
-        time.sleep(delay)
-        process.send_signal(signal.SIGINT)
-        _, stderr = process.communicate(timeout=60)
-    finally:
-        process.kill()
+    started = time.monotonic()
+    stderr = _interrupt_when(process, lambda: time.monotonic() - started >= delay, poll=0.01)
     assert process.returncode == 130, stderr.decode()[-2000:]
     assert b"Traceback" not in stderr
 
@@ -127,14 +136,7 @@ def test_sigint_late_exits_130_or_finishes(tmp_path: Path) -> None:
     """After the last run is written (the summary and the figure are being made): 130, or 0 if it was
     already done; never killed by the signal, never a traceback."""
     process, out = _compare_process(tmp_path, ["none"] * 2)
-    try:
-        deadline = time.monotonic() + 120
-        while not _has_rows(out / "curves.csv", 4) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        process.send_signal(signal.SIGINT)
-        _, stderr = process.communicate(timeout=60)
-    finally:
-        process.kill()
+    stderr = _interrupt_when(process, lambda: _has_rows(out / "curves.csv", 4), poll=0.05)
     assert process.returncode in (0, 130), stderr.decode()[-2000:]
     assert b"Traceback" not in stderr
     assert len(read_rows(out / "curves.csv")) == 4 * 3
@@ -142,14 +144,7 @@ def test_sigint_late_exits_130_or_finishes(tmp_path: Path) -> None:
 
 def test_sigint_midway_stops_cleanly_and_keeps_what_finished(tmp_path: Path) -> None:
     process, out = _compare_process(tmp_path, ["slow"] * 6)
-    try:
-        deadline = time.monotonic() + 120
-        while not _has_rows(out / "curves.csv", 2) and time.monotonic() < deadline:
-            time.sleep(0.2)
-        process.send_signal(signal.SIGINT)
-        _, stderr = process.communicate(timeout=60)
-    finally:
-        process.kill()
+    stderr = _interrupt_when(process, lambda: _has_rows(out / "curves.csv", 2), poll=0.2)
     assert process.returncode == 130, stderr.decode()[-2000:]
     assert b"Traceback" not in stderr and b"interrupted" in stderr
     finished = {(r["strategy"], r["seed"]) for r in read_rows(out / "curves.csv")}

@@ -12,6 +12,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from hostile_models import members_of, with_arrays, with_data, write_zip
 from test_trainer import CEM, MULTIMODAL, QuadEnv
 
 from trainers import DREPS, NDREPS, REPS, EpisodicTrainer
@@ -239,20 +240,10 @@ def test_a_model_file_never_runs_code(saved: Path, tmp_path: Path) -> None:
 
 def _edited(saved: Path, target: Path, data_edit: object = None, **array_edits: object) -> Path:
     """Copy ``saved`` with data.json changed by ``data_edit(data)`` and arrays replaced/dropped (None)."""
-    with zipfile.ZipFile(saved) as archive:
-        data = json.loads(archive.read("data.json"))
-        arrays = dict(np.load(io.BytesIO(archive.read("arrays.npz"))))
+    members = members_of(saved)
     if callable(data_edit):
-        data_edit(data)
-    for key, value in array_edits.items():
-        key = key.replace("__", ".")
-        if value is None:
-            arrays.pop(key)
-        else:
-            arrays[key] = np.asarray(value)
-    buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
-    return rewrite(saved, target, {"data.json": json.dumps(data).encode(), "arrays.npz": buffer.getvalue()})
+        members = with_data(members, data_edit)
+    return write_zip(target, with_arrays(members, **array_edits))
 
 
 def _set(path: tuple[str, ...], value: object) -> object:
