@@ -123,7 +123,7 @@ def check_seed(value: object, name: str = "seed") -> int | None:
     return int(value)
 
 
-def check_count(value: int, name: str, minimum: int = 0, maximum: int | None = None) -> int:
+def check_count(value: object, name: str, minimum: int = 0, maximum: int | None = None) -> int:
     """An integer in ``[minimum, maximum]`` (a float such as 2.5 or 2.0 is refused: counts are not
     rounded). ``maximum`` is one of the documented bounds of :mod:`dreps_gym.limits`."""
     bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum:,}]"

@@ -292,7 +292,8 @@ class EpisodicWrapper(EpisodicEnv):
             process.join(timeout=5)
         for pipe in getattr(vec, "parent_pipes", []):
             pipe.close()
-        vec.closed = True
+        if vec is not None:
+            vec.closed = True
         if dead is None:
             return RuntimeError("a rollout worker stopped answering while evaluating this batch")
         code, row = processes[dead].exitcode, first_row + dead * per_worker

@@ -324,7 +324,7 @@ def _read(inner: zipfile.ZipFile, info: zipfile.ZipInfo, header: Header, key: st
         handle.read(offset)
         view, filled = memoryview(buffer), 0
         while filled < size:
-            count = handle.readinto(view[filled:])
+            count = handle.readinto(view[filled:])  # type: ignore[attr-defined]
             if not count:
                 raise ValueError(f"{name}: arrays.npz: {key}: truncated ({filled:,} of {size:,} bytes)")
             filled += count
