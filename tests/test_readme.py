@@ -3,21 +3,29 @@ budgets, the way pycma and COCO execute their docstring examples.
 
 A block preceded by ``<!-- readme-test: skip (reason) -->`` is left out; everything else runs, new blocks
 included. Shrinking: Python blocks get ``total_timesteps`` of one batch and loops of two turns; commands get
-``--quick --seeds 1 --jobs 1`` (compare), ``--total-timesteps 1`` (train: one batch), and a compare naming no
-strategy runs REPS and DREPS only. Everything runs in one temporary folder, in README order, as a user
-following it would (so a ``plot`` of an earlier ``compare`` folder works).
+``--quick --seeds 1 --jobs 1`` (compare), ``--total-timesteps 1`` (train: one batch), ``--quick --jobs 1``
+(bench: one seed, one problem per group, a few updates), and a compare naming no strategy runs REPS and
+DREPS only. The ``python benchmarks/...`` scripts README names (in blocks or inline) are timings, never
+shrinkable to a test: each must exist and parse its options (``--help``). Everything runs in one
+temporary folder, in README order, as a user following it would (so a ``plot`` of an earlier
+``compare`` folder works). Only install lines may be skipped (``<!-- readme-test: skip (install) -->``).
 """
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import importlib.util
 import io
 import re
 import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
+
+from trainers.experiments import results_blocks
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -77,6 +85,8 @@ def shrink_command(args: list[str]) -> list[str]:
             args += TWO_STRATEGIES
     if args[:1] == ["train"]:
         args = [*_drop_option(args, "--total-timesteps"), "--total-timesteps", "1"]
+    if args[:1] == ["bench"]:  # one seed, one problem per group, a few updates (bench --quick)
+        args = [*_drop_option(_drop_option(args, "--seeds"), "--jobs"), "--quick", "--jobs", "1", "--quiet"]
     return args
 
 
@@ -138,8 +148,102 @@ def test_readme_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
         assert code == 0, f"python -m dreps_gym {shlex.join(args)} exited with {code}"
 
 
+def test_readme_benchmark_scripts_exist_and_take_their_options() -> None:
+    scripts = sorted(set(re.findall(r"python (benchmarks/\w+\.py)", README.read_text(encoding="utf-8"))))
+    assert scripts, "README names no benchmark script"
+    for script in scripts:
+        result = subprocess.run(
+            [sys.executable, script, "--help"], cwd=ROOT, capture_output=True, text=True, check=False
+        )
+        assert result.returncode == 0, f"{script} --help: {result.stderr[-500:]}"
+
+
 def _exit_code(main: object, args: list[str]) -> int:
     try:
         return int(main(args))  # type: ignore[operator]
     except SystemExit as stop:  # --help and --version exit through argparse
         return int(stop.code or 0)
+
+
+# ------------------------------------------------------------------------------------- results blocks
+def test_readme_and_docs_figures_are_the_results_files() -> None:
+    """Every measured figure of README sits in a results block equal to its docs/results/ file, with the
+    command that writes the file beside it; ``python -m dreps_gym docs`` regenerates the blocks."""
+    assert results_blocks.blocks(README.read_text(encoding="utf-8")), "README shows no results file"
+    assert results_blocks.problems(ROOT) == []
+
+
+def test_a_changed_results_file_fails_until_the_page_is_regenerated(tmp_path: Path) -> None:
+    (tmp_path / "docs/results/x").mkdir(parents=True)
+    result = tmp_path / "docs/results/x/headline.md"
+    result.write_text("| a | 48/50 |\n", encoding="utf-8")
+    page = tmp_path / "README.md"
+    page.write_text(
+        "# T\n\n```bash\npython -m dreps_gym compare c.yaml --out docs/results/x\n```\n\n"
+        "<!-- results: docs/results/x/headline.md -->\n| a | 48/50 |\n<!-- /results -->\n",
+        encoding="utf-8",
+    )
+    assert results_blocks.problems(tmp_path) == []
+    result.write_text("| a | 47/50 |\n", encoding="utf-8")  # a re-run changed a number
+    assert any("differs from the file" in m for m in results_blocks.problems(tmp_path))
+    args = argparse.Namespace(root=tmp_path, pages=[], check=False)
+    assert results_blocks.run(args) == 0
+    assert "| a | 47/50 |" in page.read_text(encoding="utf-8")
+    assert results_blocks.problems(tmp_path) == []
+
+
+def test_a_block_needs_its_command_and_a_file_under_docs_results(tmp_path: Path) -> None:
+    text = "# T\n\n<!-- results: docs/results/y.md -->\nold\n<!-- /results -->\n"
+    (tmp_path / "docs/results").mkdir(parents=True)
+    (tmp_path / "docs/results/y.md").write_text("old\n", encoding="utf-8")
+    assert results_blocks.commandless(text) and not results_blocks.stale(text, tmp_path)
+    beside = "# T\n`python benchmarks/bench_speed.py --out docs/results/y.md`\n" + text.split("\n", 1)[1]
+    assert results_blocks.commandless(beside) == []
+    elsewhere = "# T\n`python -m dreps_gym x --out docs/results/y.md`\n## U\n" + text.split("\n", 1)[1]
+    assert results_blocks.commandless(elsewhere), "a command of another section is not beside the block"
+    with pytest.raises(ValueError, match="under docs/results/ only"):
+        results_blocks.fragment(tmp_path, "README.md")
+    with pytest.raises(ValueError, match="no such file"):
+        results_blocks.fragment(tmp_path, "docs/results/missing.md")
+    with pytest.raises(ValueError, match="not closed"):
+        results_blocks.blocks("<!-- results: docs/results/y.md -->\nx\n")
+
+
+def test_prose_may_not_state_a_measured_figure() -> None:
+    measured = [
+        "compare runs in ~15 s on 2 cores",
+        "42 min of CPU",
+        "4 min 47 s",
+        "DREPS solves 48/50",
+        "at 2.08× the rate",
+        "```bash\npython -m dreps_gym compare c.yaml   # ~15 s on 2 cores\n```",
+    ]
+    for text in measured:
+        assert results_blocks.figures_in_prose(text), text
+    definitions = [
+        "a target of ≤ 2 ms",
+        "a demonstration of T = 20 s",
+        "within 5 % of the optimum, 0.6 × the demonstration's cost",
+        "x = 1/(r + τ), (1/N) Σ, 10K/3, docs/results/",
+        "`python -m dreps_gym x --seeds 50/2`",
+        "10 seeds, 100 rollouts",
+        "<!-- results: docs/results/x.md -->\n48/50 in 57 s\n<!-- /results -->\n",
+    ]
+    for text in definitions:
+        assert results_blocks.figures_in_prose(text) == [], text
+
+
+#: The Watch-it block is skipped until replay reads train's model files (the replay work on another
+#: branch removes the skip and shrinks replay); once it lands this condition is False: delete it then.
+_REPLAY_PENDING = "readme-test: skip (trains two WAM policies" in README.read_text(encoding="utf-8")
+
+
+@pytest.mark.xfail(_REPLAY_PENDING, reason="Watch-it's replay fix is elsewhere", strict=True)
+def test_only_install_lines_are_skipped() -> None:
+    """Every block of README runs in the tests but install lines (they change the environment)."""
+    lines = README.read_text(encoding="utf-8").splitlines()
+    for index, line in enumerate(lines):
+        if SKIP.search(line):
+            end = next(k for k in range(index + 2, len(lines)) if lines[k].startswith("```"))
+            code = [c for c in lines[index + 2 : end] if c.strip() and not c.lstrip().startswith("#")]
+            assert all(c.lstrip().startswith("pip ") for c in code), f"README:{index + 1} skips {code}"

@@ -12,7 +12,10 @@ Outputs in ``out``:
 - ``curves.png``: median and inter-quartile band per strategy (see :mod:`trainers.experiments.plotting`);
 - ``summary.md``: per strategy, success count, final reward, rollouts to the threshold, wall time; then the
   failed jobs and, after an interruption, the runs still missing. Rewritten after every finished run;
-- ``run.json``: the config the folder was run with (``--resume`` checks it) and the optimum, for ``plot``.
+- ``headline.md``: the same figures as one sentence and one table with no heading, the fragment README
+  shows in a results block (``dreps-gym docs`` copies it there);
+- ``run.json``: the config the folder was run with (``--resume`` checks it) and the reference rewards
+  (optimum, demonstration) the figures draw, for ``plot``.
 
 A folder that already holds these outputs is refused unless ``resume`` (skip the runs already in
 ``curves.csv``, redo the others) or ``overwrite`` (delete the old outputs first), so TensorBoard never
@@ -32,6 +35,7 @@ import io
 import json
 import math
 import os
+import resource
 import shutil
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -40,15 +44,24 @@ from typing import Any
 
 import numpy as np
 
-from trainers.experiments.jobs import CSV_COLUMNS, RunResult, curve_rows, rollouts_to, run_job, warm_up
-from trainers.experiments.plotting import Curve, Panel, plot_panels, read_curves
+from trainers.experiments.jobs import (
+    CSV_COLUMNS,
+    RunResult,
+    curve_rows,
+    panel_of,
+    reference_record,
+    rollouts_to,
+    run_job,
+    warm_up,
+)
+from trainers.experiments.plotting import Curve, plot_panels, read_curves
 from trainers.experiments.pools import JobFailure, JobPool, make_pool, progress_bar
 from trainers.experiments.resume import check_finished_rows, write_atomic
 
 QUICK_SEEDS = 2
 QUICK_UPDATES = 4
 FAILURE_COLUMNS = ("strategy", "seed", "kind", "error")
-OUTPUTS = ("tb", "curves.csv", "curves.png", "summary.md", "failures.csv", "run.json")
+OUTPUTS = ("tb", "curves.csv", "curves.png", "summary.md", "headline.md", "failures.csv", "run.json")
 #: Held (``flock``) by the comparison writing into a folder: a second one given the same folder is refused.
 LOCK_FILE = ".compare.lock"
 #: The config keys a resumed folder must share with the config it is continued with.
@@ -187,28 +200,13 @@ def _prepare_out(
         if changed:
             raise ValueError(f"resume: {out} was run with a different {changed!r}; use another --out")
         record["strategies"] = {**before.get("strategies", {}), **record["strategies"]}  # keep the others'
-    record["optimum"] = env_optimum(config)
+    record.update(reference_record(config))
     meta.write_text(json.dumps(record, indent=1), encoding="utf-8")
     csv_path = out / "curves.csv"
     if not resume or not csv_path.is_file():
         return set(), []
     _drop_torn_line(csv_path)
     return check_finished_rows(csv_path)
-
-
-def env_optimum(config: Mapping[str, Any]) -> float | None:
-    """The best possible reward when the env knows it (``optimum_reward``), for the figures."""
-    import gymnasium as gym
-
-    from trainers.rollouts import importable_id
-
-    env = gym.make(importable_id(config["env"]["id"]), **config["env"]["kwargs"])
-    try:
-        value = getattr(env.unwrapped, "optimum_reward", None)
-        value = value() if callable(value) else value
-        return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else None
-    finally:
-        env.close()
 
 
 @contextlib.contextmanager
@@ -260,7 +258,7 @@ class _Runner:
         self.results: list[RunResult] = []
         self.failures: list[JobFailure] = []
         self.missing: list[tuple[str, int]] = []
-        self.started = time.perf_counter()
+        self.started, self.cpu_started = time.perf_counter(), cpu_seconds()
         self.tb_dir = str(out / "tb")
         (out / "failures.csv").write_text(",".join(FAILURE_COLUMNS) + "\n", encoding="utf-8")
 
@@ -306,10 +304,13 @@ class _Runner:
         return curves
 
     def finish(self, interrupted: bool) -> None:
+        """summary.md, then (the workers have stopped, so their CPU time is known) headline.md, curves.png."""
         curves = self._write_summary(interrupted)
         if curves:
+            times = (time.perf_counter() - self.started, cpu_seconds() - self.cpu_started)
+            _write_atomic(self.out / "headline.md", headline_markdown(curves, self.config, *times, self.jobs))
             meta = json.loads((self.out / "run.json").read_text(encoding="utf-8"))
-            panel = Panel(self.config["name"], curves, self.config.get("threshold"), meta.get("optimum"))
+            panel = panel_of(self.config["name"], curves, meta)
             plot_panels([panel], self.out / "curves.png", order=self.names)
 
 
@@ -383,6 +384,16 @@ def _grouped(curves: Iterable[Curve], order: Sequence[str]) -> dict[str, list[Cu
 
 
 def _summary_row(name: str, runs: list[Curve], threshold: float | None) -> str:
+    cells = _cells(runs, threshold)
+    return f"| {name} | {len(runs)} | " + " | ".join(cells[key] for key in _SUMMARY_CELLS) + " |"
+
+
+_SUMMARY_CELLS = ("success", "median", "mean", "rollouts", "wall")
+_HEADLINE_CELLS = ("success", "median", "rollouts", "wall")
+
+
+def _cells(runs: list[Curve], threshold: float | None) -> dict[str, str]:
+    """A strategy's figures over its runs, formatted: summary.md and headline.md show them alike."""
     finals = np.array([run.reward[-1] for run in runs])
     success = f"{int(np.sum(finals >= threshold))}/{len(runs)}" if threshold is not None else "–"
     median_rollouts = float(
@@ -390,12 +401,51 @@ def _summary_row(name: str, runs: list[Curve], threshold: float | None) -> str:
     )
     shown = "–" if threshold is None else "∞" if math.isinf(median_rollouts) else f"{median_rollouts:g}"
     walls = [run.columns["wall_time"][-1] for run in runs if "wall_time" in run.columns]
-    wall = f"{np.mean(walls):.2f}" if walls else "–"
     q1, median, q3 = np.percentile(finals, [25, 50, 75])
-    return (
-        f"| {name} | {len(runs)} | {success} | {median:.4g} [{q1:.4g}, {q3:.4g}] "
-        f"| {finals.mean():.4g} ± {finals.std():.2g} | {shown} | {wall} |"
+    return {
+        "success": success,
+        "median": f"{median:.4g} [{q1:.4g}, {q3:.4g}]",
+        "mean": f"{finals.mean():.4g} ± {finals.std():.2g}",
+        "rollouts": shown,
+        "wall": f"{np.mean(walls):.2f}" if walls else "–",
+    }
+
+
+def cpu_seconds() -> float:
+    """CPU time of this process and of its finished child processes (the local pool's workers)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def headline_markdown(
+    curves: Sequence[Curve], config: Mapping[str, Any], elapsed: float, cpu: float, jobs: int
+) -> str:
+    """README's view of a comparison (``headline.md``): one sentence of settings and times, one table.
+
+    No heading, so that README can show it verbatim in a results block (``dreps-gym docs``).
+    """
+    threshold = config.get("threshold")
+    groups = _grouped(curves, list(config["strategies"]))
+    seeds = len({curve.seed for curve in curves})
+    success = (
+        f"success: final reward of the policy mean ≥ {threshold}"
+        if threshold is not None
+        else ("no success threshold")
     )
+    lines = [
+        f"`{config['name']}`: {seeds} seeds, {config['n_rollouts']} rollouts per update, {config['updates']} "
+        f"updates, env `{config['env']['id']}`; {success}. Wall time {elapsed:.0f} s with {jobs} parallel "
+        f"job{'s' * (jobs != 1)} on {os.cpu_count()} cores; CPU time {cpu:.0f} s (this process and its local "
+        "worker processes, start-up included).",
+        "",
+        "| strategy | success | final reward, median [IQR] | median rollouts to the threshold "
+        "| wall time per run (s) |",
+        "|---|---|---|---|---|",
+    ]
+    for name, runs in groups.items():
+        cells = _cells(runs, threshold)
+        lines.append(f"| {name} | " + " | ".join(cells[key] for key in _HEADLINE_CELLS) + " |")
+    return "\n".join([*lines, ""])
 
 
 def _unsuccessful_lines(groups: Mapping[str, list[Curve]], threshold: float | None) -> list[str]:
