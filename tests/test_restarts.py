@@ -234,3 +234,14 @@ def test_the_harness_runs_a_restarting_dreps_past_its_first_convergence() -> Non
 def test_gym_env_make_is_unaffected() -> None:  # the registry still builds a plain trainer
     model = DREPS(gym.make("dreps_gym/Multimodal2D-v0"), n_rollouts=20, seed=0)
     assert model.strategy.batch_size is None  # type: ignore[attr-defined]
+
+
+def test_ipop_growth_stops_at_the_documented_bound_without_overflow() -> None:
+    """``restart_count = 1000`` overflowed ``incpopsize ** k`` ("Maximum allowed dimension exceeded");
+    the growth is computed in logarithms and stops at the bound; no reuse grows to no reuse."""
+    from dreps_gym.limits import MAX_POPULATION, grown
+
+    assert grown(20, 2.0, 3, MAX_POPULATION) == 160
+    assert grown(20, 2.0, 5000, MAX_POPULATION) == MAX_POPULATION
+    assert grown(0, 2.0, 7, MAX_POPULATION) == 0
+    assert grown(400, 1.0, 10**6, MAX_POPULATION) == 400

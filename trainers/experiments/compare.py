@@ -308,7 +308,7 @@ class _Runner:
         curves = self._write_summary(interrupted)
         if curves:
             times = (time.perf_counter() - self.started, cpu_seconds() - self.cpu_started)
-            _write_atomic(self.out / "headline.md", headline_markdown(curves, self.config, *times, self.jobs))
+            write_atomic(self.out / "headline.md", headline_markdown(curves, self.config, *times, self.jobs))
             meta = json.loads((self.out / "run.json").read_text(encoding="utf-8"))
             panel = panel_of(self.config["name"], curves, meta)
             plot_panels([panel], self.out / "curves.png", order=self.names)
