@@ -43,7 +43,7 @@ def grown(value: int, factor: float, times: int, limit: int) -> int:
     Computed in logarithms, so that a large ``times`` neither overflows a float nor builds a huge
     integer; below the limit the result is the same as the direct product.
     """
-    if value > 0 and times > 0 and factor > 1.0:
-        if math.log(value) + times * math.log(factor) >= math.log(limit):
-            return limit
+    growing = value > 0 and times > 0 and factor > 1.0
+    if growing and math.log(value) + times * math.log(factor) >= math.log(limit):
+        return limit
     return min(int(value * factor**times), limit)
