@@ -5,7 +5,8 @@ set to a value that breaks ``learn()`` later, a string pycma would evaluate. ``t
 loads every one and expects one ``ValueError`` naming the file and the field.
 
 Run as a script to measure the time and peak memory of each refusal (in a fresh process, imports done
-first; the peak is the RSS high-water mark over the RSS before, reset before each file)::
+first; per file the RSS high-water mark over the RSS before, reset before each file, and the peak of
+``tracemalloc``'s traced allocations over those before, numpy's arrays included)::
 
     python tests/hostile_models.py
 """
@@ -428,6 +429,7 @@ def refuse_all(corpus: list[Hostile], bases: list[Path]) -> list[dict[str, Any]]
     child process: the address space is capped, so a regression fails instead of taking the machine."""
     import resource
     import time
+    import tracemalloc
 
     from trainers import EpisodicTrainer
 
@@ -436,8 +438,11 @@ def refuse_all(corpus: list[Hostile], bases: list[Path]) -> list[dict[str, Any]]
     size = int(Path("/proc/self/statm").read_text().split()[0]) * resource.getpagesize()
     resource.setrlimit(resource.RLIMIT_AS, (size + 2**30, size + 2**30))
     rows = []
+    tracemalloc.start()
     for item in corpus:
         Path("/proc/self/clear_refs").write_text("5")  # the peak (VmHWM) restarts from the current RSS
+        tracemalloc.reset_peak()
+        traced = tracemalloc.get_traced_memory()[0]
         before, start = _status("VmRSS:"), time.perf_counter()
         try:
             EpisodicTrainer.load(item.path, env=ENV).env.close()
@@ -446,7 +451,10 @@ def refuse_all(corpus: list[Hostile], bases: list[Path]) -> list[dict[str, Any]]
             kind, message = type(err).__name__, str(err)
         seconds = time.perf_counter() - start
         peak = (_status("VmHWM:") - before) / 1024
-        rows.append({"name": item.name, "kind": kind, "message": message, "seconds": seconds, "mib": peak})
+        allocated = (tracemalloc.get_traced_memory()[1] - traced) / 2**20
+        rows.append({"name": item.name, "kind": kind, "message": message, "seconds": seconds, "mib": peak,
+                     "allocated": allocated})  # fmt: skip
+    tracemalloc.stop()
     return rows
 
 
@@ -480,8 +488,12 @@ if __name__ == "__main__":
     parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         rows = refuse_in_child(Path(tmp))
-    print(f"{'file':34} {'outcome':12} {'seconds':>8} {'peak MiB':>9}")
+    print(f"{'file':34} {'outcome':12} {'seconds':>8} {'RSS peak MiB':>13} {'allocated MiB':>14}")
     for row in rows:
-        print(f"{row['name']:34} {row['kind']:12} {row['seconds']:8.3f} {row['mib']:9.1f}")
-    worst_time, worst_peak = max(r["seconds"] for r in rows), max(r["mib"] for r in rows)
-    print(f"{len(rows)} files; worst time {worst_time:.3f} s, worst peak {worst_peak:.1f} MiB")
+        figures = f"{row['seconds']:8.3f} {row['mib']:13.1f} {row['allocated']:14.2f}"
+        print(f"{row['name']:34} {row['kind']:12} {figures}")
+    worst = {key: max(r[key] for r in rows) for key in ("seconds", "mib", "allocated")}
+    print(
+        f"{len(rows)} files; worst time {worst['seconds']:.3f} s, worst RSS peak {worst['mib']:.1f} MiB, "
+        f"worst allocation peak {worst['allocated']:.2f} MiB"
+    )
