@@ -28,6 +28,7 @@ import numpy as np
 
 from trainers.untrusted import (
     MEMBER_LIMITS,
+    check_array_sizes,
     check_members,
     npz_view,
     read_arrays,
@@ -88,6 +89,8 @@ def write_model_file(
             f"cannot save: data.json would hold {len(text):,} bytes, more than the "
             f"{MEMBER_LIMITS['data.json']:,} a model file may (load would refuse it)"
         )
+    sizes = ((key, np.shape(value), np.asarray(value).dtype.itemsize) for key, value in arrays.items())
+    check_array_sizes(sizes, int(np.size(arrays["init_mean"])), "cannot save")  # load would refuse it
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)  # compressed inside, stored in the zip: see trainers.untrusted
     with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as archive:

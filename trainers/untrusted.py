@@ -62,6 +62,20 @@ def array_budget(dim: int) -> int:
     return min(MEMBER_LIMITS["arrays.npz"], 4 * 8 * MAX_POPULATION * dim * dim)
 
 
+def check_array_sizes(sizes: Iterator[tuple[str, tuple[int, ...], int]], dim: int, name: str) -> None:
+    """``(key, shape, itemsize)`` of every array within what dimension ``dim`` allows (see above): the
+    reader checks a file's headers with it, the writer what it is about to save."""
+    per_array, budget, total = MAX_POPULATION * dim * dim, array_budget(dim), 0
+    for key, shape, itemsize in sizes:
+        elements = math.prod(shape)
+        total += elements * itemsize
+        if elements > per_array or total > budget:
+            raise ValueError(
+                f"{name}: arrays.npz: {key}: declares shape {shape} ({elements:,} elements); a model of "
+                f"dimension {dim} holds at most {per_array:,} per array and {budget:,} bytes in all"
+            )
+
+
 # ---------------------------------------------------------------------------------------------- members
 def check_members(archive: zipfile.ZipFile, name: str) -> None:
     """Few members, each at most once, none encrypted, none declaring more than its bound."""
@@ -250,16 +264,7 @@ def _read_npz(npz: IO[bytes], name: str) -> dict[str, np.ndarray]:
         if len(headers) != len(infos):
             raise ValueError(f"{name}: arrays.npz: an array name appears more than once")
         dim = _dimension(headers, name)
-        per_array, budget = MAX_POPULATION * dim * dim, array_budget(dim)
-        total = 0
-        for key, (_, (shape, _, dtype, _)) in headers.items():
-            elements = math.prod(shape)
-            total += elements * dtype.itemsize
-            if elements > per_array or total > budget:
-                raise ValueError(
-                    f"{name}: arrays.npz: {key}: declares shape {shape} ({elements:,} elements); a model "
-                    f"of dimension {dim} holds at most {per_array:,} per array and {budget:,} bytes in all"
-                )
+        check_array_sizes(((key, h[0], h[2].itemsize) for key, (_, h) in headers.items()), dim, name)
         for key, (info, (shape, _, dtype, offset)) in headers.items():
             if info.file_size != offset + math.prod(shape) * dtype.itemsize:
                 raise ValueError(
