@@ -35,6 +35,7 @@ and the returns out, never one message per env step.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -44,56 +45,16 @@ import numpy as np
 from gymnasium import spaces
 
 from dreps_gym.extras import install_line
+from dreps_gym.limits import MAX_BASIS, MAX_DIM, MAX_ENVS, MAX_EPISODE_STEPS, MAX_EPISODES
 from dreps_gym.registration import check_env_id
+from envs import checks
 from envs.episodic import BatchInfo, EpisodicEnv
+from envs.normalizer import RunningNormalizer, observation_statistics
 from envs.policies import Policy, default_horizon, make_policy
 
 VECTORIZATION_MODES = (None, "sync", "async")
 _SEED_HIGH = 2**31 - 1
 MUJOCO_HINT = f"the MuJoCo tasks need the mujoco extra: {install_line('mujoco')}"
-
-
-# ---------------------------------------------------------------------------------------------- normaliser
-class RunningNormalizer:
-    """Running mean and variance of observations (count, mean, M2), merged with Chan et al.'s formula."""
-
-    def __init__(self, dim: int) -> None:
-        self.count = 0.0
-        self.mean = np.zeros(dim)
-        self.m2 = np.zeros(dim)
-
-    def scale(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(μ, σ)`` to normalise with; σ = 1 where the variance is (nearly) zero, as in ARS."""
-        if self.count < 2:
-            return np.zeros_like(self.mean), np.ones_like(self.mean)
-        std = np.sqrt(self.m2 / self.count)
-        return self.mean.copy(), np.where(std < 1e-8, 1.0, std)
-
-    def merge(self, count: float, mean: np.ndarray, m2: np.ndarray) -> None:
-        """Add the statistics of another set of observations."""
-        if count <= 0:
-            return
-        total = self.count + count
-        delta = mean - self.mean
-        self.mean = self.mean + delta * (count / total)
-        self.m2 = self.m2 + m2 + delta**2 * (self.count * count / total)
-        self.count = total
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        return {"count": np.array(self.count), "mean": self.mean.copy(), "m2": self.m2.copy()}
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        try:
-            count = float(np.asarray(state["count"]))
-            mean = np.array(state["mean"], dtype=np.float64)
-            m2 = np.array(state["m2"], dtype=np.float64)
-        except (KeyError, TypeError) as err:
-            raise ValueError(f"normalizer state must map count, mean and m2 to numbers: {err}") from None
-        if mean.shape != self.mean.shape or m2.shape != self.mean.shape:
-            raise ValueError(f"normalizer state: mean and m2 must have shape {self.mean.shape}")
-        if not (np.isfinite(count) and count >= 0 and np.all(np.isfinite(mean)) and np.all(m2 >= 0)):
-            raise ValueError("normalizer state: count must be >= 0, mean finite and m2 finite and >= 0")
-        self.count, self.mean, self.m2 = count, mean, m2
 
 
 # ---------------------------------------------------------------------------------------------- episodes
@@ -105,7 +66,8 @@ class RolloutResult:
     env_steps: int
     obs_count: float
     obs_mean: np.ndarray
-    obs_m2: np.ndarray
+    obs_m2: np.ndarray  # in units of obs_unit² (:mod:`envs.normalizer`)
+    obs_unit: np.ndarray
 
 
 def run_episodes(
@@ -130,16 +92,16 @@ def run_episodes(
             t += 1
             done = terminated or truncated
             states.append(np.asarray(obs, dtype=np.float64))
+        episode = np.stack(states)
+        if not np.all(np.isfinite(episode)):  # checked first: a NaN observation makes a NaN action
+            raise RuntimeError(f"the episode with seed {seed} returned a non-finite observation")
         if not np.isfinite(total):
             raise RuntimeError(f"the episode with seed {seed} returned a non-finite return {total}")
         returns.append(total)
         steps += t
-        visited.append(np.stack(states))
-    states_all = np.concatenate(visited)
-    mean = states_all.mean(axis=0)
-    return RolloutResult(
-        float(np.mean(returns)), steps, float(len(states_all)), mean, ((states_all - mean) ** 2).sum(axis=0)
-    )
+        visited.append(episode)
+    count, mean, m2, unit = observation_statistics(np.concatenate(visited))
+    return RolloutResult(float(np.mean(returns)), steps, count, mean, m2, unit)
 
 
 def policy_controller(
@@ -216,6 +178,7 @@ class EpisodicWrapper(EpisodicEnv):
     ) -> None:
         super().__init__(render_mode=render_mode)
         _check_options(n_episodes, param_bound, vectorization_mode, num_workers)
+        _check_sizes(n_basis, n_params)
         self.env_kwargs = dict(env_kwargs or {})
         self.inner = _make_inner(env, self.env_kwargs)
         self.inner_spec = self.inner.spec
@@ -283,7 +246,7 @@ class EpisodicWrapper(EpisodicEnv):
             results = self._run_vectorized(jobs) if self.vectorization_mode else self._run_here(jobs)
         if self.update_normalizer:
             for result in results:
-                self.normalizer.merge(result.obs_count, result.obs_mean, result.obs_m2)
+                self.normalizer.merge(result.obs_count, result.obs_mean, result.obs_m2, result.obs_unit)
         rewards = np.array([r.mean_return for r in results])
         return rewards, {"env_steps": np.array([r.env_steps for r in results], dtype=np.int64)}
 
@@ -313,10 +276,36 @@ class EpisodicWrapper(EpisodicEnv):
         rounds = [jobs[start : start + size] for start in range(0, len(jobs), size)]
         out: list[RolloutResult] = []
         for chunk in self._progress(rounds, len(rounds)):
-            vec.set_attr("jobs", [tuple(chunk[i * per_worker : (i + 1) * per_worker]) for i in range(k)])
-            for results in vec.call("run_jobs"):
-                out.extend(results)
+            try:
+                vec.set_attr("jobs", [tuple(chunk[i * per_worker : (i + 1) * per_worker]) for i in range(k)])
+                for results in vec.call("run_jobs"):
+                    out.extend(results)
+            except (EOFError, BrokenPipeError, ConnectionResetError) as err:
+                raise self._worker_died(len(out), per_worker) from err
         return out
+
+    def _worker_died(self, first_row: int, per_worker: int) -> RuntimeError:
+        """The error for a vector-env worker that died mid-round (an ``os._exit`` or a crash in the env):
+        which worker, its exit code and the first θ (row of the batch) it was given. The broken vector
+        env is dropped; the next batch starts a fresh one."""
+        vec, self._vector_env = self._vector_env, None
+        processes = list(getattr(vec, "processes", []))
+        deadline = time.monotonic() + 5.0
+        while not any(p.exitcode is not None for p in processes) and time.monotonic() < deadline:
+            time.sleep(0.01)  # the pipe closes as the worker exits; its exit code follows at once
+        dead = next((i for i, p in enumerate(processes) if p.exitcode is not None), None)
+        for process in processes:  # its close() would wait for the dead worker's answer: end them here
+            if process.is_alive():
+                process.terminate()
+            process.join(timeout=5)
+        for pipe in getattr(vec, "parent_pipes", []):
+            pipe.close()
+        if vec is not None:
+            vec.closed = True
+        if dead is None:
+            return RuntimeError("a rollout worker stopped answering while evaluating this batch")
+        code, row = processes[dead].exitcode, first_row + dead * per_worker
+        return RuntimeError(f"rollout worker {dead} died (exit code {code}) while evaluating θ #{row}")
 
     def _vector(self) -> gym.vector.VectorEnv:
         if self._vector_env is None:
@@ -398,18 +387,15 @@ def _check_spaces(env: gym.Env) -> None:
 
 def _max_steps(env: gym.Env, max_episode_steps: int | None) -> int:
     if max_episode_steps is not None:
-        if not _is_positive_int(max_episode_steps):
-            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
-        return max_episode_steps
+        return checks.integer("max_episode_steps", max_episode_steps, 1, MAX_EPISODE_STEPS)
     spec_limit = env.spec.max_episode_steps if env.spec is not None else None
     if spec_limit is None:
         raise ValueError("env has no time limit: pass max_episode_steps so that no episode can run forever")
-    return default_horizon(spec_limit)
+    return default_horizon(checks.integer("the env's max_episode_steps", spec_limit, 2, MAX_EPISODE_STEPS))
 
 
 def _check_options(n_episodes: int, param_bound: float, mode: str | None, num_workers: int) -> None:
-    if not _is_positive_int(n_episodes):
-        raise ValueError(f"n_episodes must be a positive integer, got {n_episodes!r}")
+    checks.integer("n_episodes", n_episodes, 1, MAX_EPISODES)
     if (
         isinstance(param_bound, bool)
         or not isinstance(param_bound, (int, float))
@@ -418,9 +404,11 @@ def _check_options(n_episodes: int, param_bound: float, mode: str | None, num_wo
         raise ValueError(f"param_bound must be a finite positive number, got {param_bound!r}")
     if mode not in VECTORIZATION_MODES:
         raise ValueError(f"vectorization_mode must be one of {VECTORIZATION_MODES}, got {mode!r}")
-    if not _is_positive_int(num_workers):
-        raise ValueError(f"num_workers must be a positive integer, got {num_workers!r}")
+    checks.integer("num_workers", num_workers, 1, MAX_ENVS)
 
 
-def _is_positive_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+def _check_sizes(n_basis: int, n_params: int | None) -> None:
+    """The policy's sizes, bounded before its feature matrix is allocated (:mod:`dreps_gym.limits`)."""
+    checks.integer("n_basis", n_basis, 2, MAX_BASIS)
+    if n_params is not None:
+        checks.integer("n_params", n_params, 1, MAX_DIM)

@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -97,22 +98,53 @@ def test_a_job_that_raises_exits_or_hangs_is_recorded_and_the_others_go_on(tmp_p
     assert (tmp_path / "curves.png").stat().st_size > 10_000
 
 
-def test_sigint_midway_stops_cleanly_and_keeps_what_finished(tmp_path: Path) -> None:
+def _compare_process(tmp_path: Path, faults: list[str]) -> tuple[subprocess.Popen, Path]:
+    """``python -m dreps_gym compare`` of a fault config, started now; returns it and its --out."""
     config = tmp_path / "faults.yaml"
-    config.write_text(yaml.safe_dump(fault_config(["slow"] * 6, seeds=6)), encoding="utf-8")
+    config.write_text(yaml.safe_dump(fault_config(faults, seeds=len(faults))), encoding="utf-8")
     out = tmp_path / "out"
     paths = [str(ROOT), str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths)}
     command = [sys.executable, "-m", "dreps_gym", "compare", str(config), "--out", str(out), "--no-progress"]
     process = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    return process, out
+
+
+def _interrupt_when(process: subprocess.Popen, ready: Callable[[], bool], poll: float) -> bytes:
+    """Send SIGINT once ``ready()`` (or after 120 s), wait for the process; its stderr."""
     try:
         deadline = time.monotonic() + 120
-        while not _has_rows(out / "curves.csv", 2) and time.monotonic() < deadline:
-            time.sleep(0.2)
+        while not ready() and time.monotonic() < deadline:
+            time.sleep(poll)
         process.send_signal(signal.SIGINT)
-        _, stderr = process.communicate(timeout=60)
+        return process.communicate(timeout=60)[1]
     finally:
         process.kill()
+
+
+@pytest.mark.parametrize("delay", [0.3, 1.0, 2.5])
+def test_sigint_early_exits_130_without_a_traceback(delay: float, tmp_path: Path) -> None:
+    """During the imports (``import dreps_gym`` takes ~1 s, torch and SB3 more): 130, one line."""
+    process, _ = _compare_process(tmp_path, ["slow"] * 2)
+    started = time.monotonic()
+    stderr = _interrupt_when(process, lambda: time.monotonic() - started >= delay, poll=0.01)
+    assert process.returncode == 130, stderr.decode()[-2000:]
+    assert b"Traceback" not in stderr
+
+
+def test_sigint_late_exits_130_or_finishes(tmp_path: Path) -> None:
+    """After the last run is written (the summary and the figure are being made): 130, or 0 if it was
+    already done; never killed by the signal, never a traceback."""
+    process, out = _compare_process(tmp_path, ["none"] * 2)
+    stderr = _interrupt_when(process, lambda: _has_rows(out / "curves.csv", 4), poll=0.05)
+    assert process.returncode in (0, 130), stderr.decode()[-2000:]
+    assert b"Traceback" not in stderr
+    assert len(read_rows(out / "curves.csv")) == 4 * 3
+
+
+def test_sigint_midway_stops_cleanly_and_keeps_what_finished(tmp_path: Path) -> None:
+    process, out = _compare_process(tmp_path, ["slow"] * 6)
+    stderr = _interrupt_when(process, lambda: _has_rows(out / "curves.csv", 2), poll=0.2)
     assert process.returncode == 130, stderr.decode()[-2000:]
     assert b"Traceback" not in stderr and b"interrupted" in stderr
     finished = {(r["strategy"], r["seed"]) for r in read_rows(out / "curves.csv")}
@@ -150,3 +182,59 @@ def test_resume_skips_finished_runs_and_a_used_folder_is_refused(tmp_path: Path)
     changed = {**config, "strategies": {"reps": {"epsilon": 0.3}, "random": {}}}
     with pytest.raises(ValueError, match=r"different 'strategies\.reps'"):
         compare(changed, tmp_path, jobs=1, progress=False, resume=True)
+
+
+def test_resume_redoes_runs_whose_rows_are_invalid_and_says_so(tmp_path: Path) -> None:
+    """A garbage row, a 2-column row and a NaN reward: those runs are redone, the others kept."""
+    from trainers.experiments.compare import compare
+    from trainers.experiments.config import validate_config
+
+    config = validate_config({**fault_config([], seeds=2), "strategies": {"reps": {}, "random": {}}})
+    first = {(r.strategy, r.seed): r.curve for r in compare(config, tmp_path, jobs=1, progress=False)}
+    path = tmp_path / "curves.csv"
+    lines = path.read_text().splitlines()
+    reps0 = next(i for i, line in enumerate(lines) if line.startswith("reps,0,1,"))
+    random1 = next(i for i, line in enumerate(lines) if line.startswith("random,1,2,"))
+    lines[reps0] = "reps,0"
+    fields = lines[random1].split(",")
+    lines[random1] = ",".join([*fields[:4], "nan", *fields[5:]])
+    path.write_text("\n".join([*lines, "%%garbage%%,,,", ""]))
+    redone = compare(config, tmp_path, jobs=1, progress=False, resume=True)
+    assert sorted((r.strategy, r.seed) for r in redone) == [("random", 1), ("reps", 0)]
+    assert all(r.curve == first[r.strategy, r.seed] for r in redone)  # same seed, same numbers
+    rows = read_rows(path)
+    assert len(rows) == 4 * 3 and all(row["reward"] != "nan" for row in rows)
+    summary = (tmp_path / "summary.md").read_text()
+    assert "## resumed" in summary
+    assert "reps seed 0 redone: its rows in curves.csv were invalid (line" in summary
+    assert "2 columns instead of 7" in summary and "reward is nan" in summary
+    assert "1 row(s) of curves.csv that belong to no run were dropped" in summary
+    assert compare(config, tmp_path, jobs=1, progress=False, resume=True) == []  # all valid now
+
+
+def test_a_second_compare_on_the_same_folder_is_refused(tmp_path: Path) -> None:
+    """The first holds ``.compare.lock``; the second gets one line and exit 2, and no row is mixed."""
+    config = tmp_path / "faults.yaml"
+    config.write_text(yaml.safe_dump(fault_config(["slow"] * 4, seeds=4)), encoding="utf-8")
+    out = tmp_path / "out"
+    paths = [str(ROOT), str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths)}
+    command = [sys.executable, "-m", "dreps_gym", "compare", str(config), "--out", str(out), "--no-progress"]
+    first = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        lock = out / ".compare.lock"
+        while not (lock.is_file() and lock.read_text().startswith("pid")) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        second = subprocess.run(
+            [*command, "--resume"], cwd=tmp_path, env=env, capture_output=True, timeout=120
+        )
+        _, stderr = first.communicate(timeout=240)
+    finally:
+        first.kill()
+    lines = second.stderr.decode().strip().splitlines()
+    assert second.returncode == 2 and len(lines) == 1, second.stderr.decode()[-2000:]
+    assert "is in use by another comparison" in lines[0] and ".compare.lock" in lines[0]
+    assert first.returncode == 0, stderr.decode()[-2000:]
+    rows = read_rows(out / "curves.csv")
+    assert len(rows) == 8 * 3 and len({(r["strategy"], r["seed"], r["update"]) for r in rows}) == 24

@@ -3,11 +3,16 @@ close, K equal optima in D dimensions, motion frames, reward thresholds of the s
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from collections.abc import Callable
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium import spaces
 from gymnasium.error import ClosedEnvironmentError
 
 import dreps_gym  # noqa: F401  (registers the ids)
@@ -295,3 +300,156 @@ def test_bottle_modules_import_one_way() -> None:
 def test_a_task_without_motion_says_so() -> None:
     with pytest.raises(NotImplementedError, match="MultimodalEnv"):
         MultimodalEnv().render_trajectory(np.zeros(2))
+
+
+# ------------------------------------------------------------------------------------- huge observations
+class _HugeObservationEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Observations of order ``scale`` in an unbounded Box; the reward is finite whatever θ is."""
+
+    observation_space = spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64)
+    action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+
+    def __init__(self, scale: float = 1e200) -> None:
+        self.scale = scale
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return self.scale * self.np_random.normal(size=2), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        observation = self.scale * self.np_random.normal(size=2)
+        return observation, -float(np.sum(np.square(action))), False, False, {}
+
+
+@pytest.mark.parametrize("scale", [1e200, 1e300, 3e307])
+def test_huge_finite_observations_are_normalised_without_overflow(scale: float) -> None:
+    """Chan's merge squared the mean difference: 1e200 observations gave a NaN policy input, reported
+    as the env's "non-finite return nan". The statistics are kept in power-of-two units now."""
+    from envs.wrappers import EpisodicWrapper
+
+    env = EpisodicWrapper(_HugeObservationEnv(scale), policy="linear", max_episode_steps=5)
+    env.reset(seed=0)
+    thetas = np.random.default_rng(0).normal(size=(4, env.param_dim))
+    for _ in range(3):
+        rewards, _ = env.evaluate_batch(thetas)
+        assert np.all(np.isfinite(rewards))
+    mean, std = env.observation_scale()
+    assert np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(std > scale / 100)
+    restored = EpisodicWrapper(_HugeObservationEnv(scale), policy="linear", max_episode_steps=5)
+    restored.set_normalizer_state(env.get_normalizer_state())
+    np.testing.assert_array_equal(restored.observation_scale()[1], std)
+
+
+def test_ordinary_observations_give_the_plain_formulas_bit_for_bit() -> None:
+    """Below 2^400 the units stay 1: the merged statistics equal the textbook ones exactly."""
+    from envs.normalizer import RunningNormalizer, observation_statistics
+
+    rng = np.random.default_rng(3)
+    batches = [rng.normal(loc=5.0, scale=3.0, size=(n, 3)) for n in (7, 1, 12)]
+    normalizer = RunningNormalizer(3)
+    for batch in batches:
+        normalizer.merge(*observation_statistics(batch))
+    assert np.all(normalizer.unit == 1.0)
+    count, mean, m2 = 0.0, np.zeros(3), np.zeros(3)
+    for batch in batches:  # Chan et al.'s merge written out, as before the units existed
+        n, m = float(len(batch)), batch.mean(axis=0)
+        delta, total = m - mean, count + n
+        mean, m2 = (
+            mean + delta * (n / total),
+            m2 + ((batch - m) ** 2).sum(axis=0) + delta**2 * (count * n / total),
+        )
+        count = total
+    np.testing.assert_array_equal(normalizer.mean, mean)
+    np.testing.assert_array_equal(normalizer.m2, m2)
+
+
+def test_a_non_finite_observation_is_named_not_the_return() -> None:
+    from envs.wrappers import EpisodicWrapper
+
+    env = EpisodicWrapper(_HugeObservationEnv(np.inf), policy="linear", max_episode_steps=5)
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="returned a non-finite observation"):
+        env.evaluate_batch(np.zeros((1, env.param_dim)))
+
+
+# ---------------------------------------------------------------------------------------------- dead workers
+class _DyingEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Exits its process (code 3) when an action reaches the bound: a crash inside the env's C code."""
+
+    observation_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+    action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return np.zeros(1), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if np.any(np.abs(action) >= 1.0):
+            os._exit(3)
+        return np.zeros(1), 0.0, False, False, {}
+
+
+def test_a_dead_vector_env_worker_is_named_with_its_exit_code_and_theta() -> None:
+    """A bare EOFError before; now which worker, its exit code and the first θ it was evaluating."""
+    from envs.wrappers import EpisodicWrapper
+
+    if "test/Dying-v0" not in gym.registry:
+        gym.register(id="test/Dying-v0", entry_point=_DyingEnv, max_episode_steps=5)
+    env = EpisodicWrapper("test/Dying-v0", policy="rbf", n_basis=2, vectorization_mode="async", num_workers=2)
+    try:
+        env.reset(seed=0)
+        thetas = np.zeros((4, env.param_dim))
+        assert np.all(env.evaluate_batch(thetas)[0] == 0.0)
+        thetas[2] = 100.0  # row 2: the second round's first row, worker 0's
+        with pytest.raises(
+            RuntimeError, match=r"rollout worker 0 died \(exit code 3\) while evaluating θ #2"
+        ):
+            env.evaluate_batch(thetas)
+        assert np.all(env.evaluate_batch(np.zeros((4, env.param_dim)))[0] == 0.0)  # a fresh vector env
+    finally:
+        env.close()
+
+
+# ---------------------------------------------------------------------------------------------- make / close
+WAM_CYCLES = """
+import os, sys
+import gymnasium as gym
+import numpy as np
+import dreps_gym
+
+def fds():
+    return len(os.listdir("/proc/self/fd"))
+
+def rss():
+    return next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmRSS"))
+
+def cycle():
+    env = gym.make("dreps_gym/WamBottles-v0", backend="pybullet")
+    env.reset(seed=0)
+    env.step(np.zeros(env.action_space.shape))
+    env.close()
+
+warm, cycles = int(sys.argv[1]), int(sys.argv[2])
+for _ in range(warm):
+    cycle()
+before = (fds(), rss())
+for _ in range(cycles):
+    cycle()
+print(*before, fds(), rss())
+"""
+
+
+def test_wam_make_close_cycles_keep_descriptors_and_memory_flat() -> None:
+    """Each make/step/close of the PyBullet task connects and disconnects a physics server: nothing may
+    stay behind. In a fresh process (a clean RSS signal): 10 warm-up cycles, then 50 more.
+    ``python -c "$WAM_CYCLES" 10 500`` gives the 500-cycle figure."""
+    pytest.importorskip("pybullet")
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root), "OPENBLAS_NUM_THREADS": "1"}
+    done = subprocess.run(
+        [sys.executable, "-c", WAM_CYCLES, "10", "50"], capture_output=True, text=True, env=env, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    fds_before, rss_before, fds_after, rss_after = map(int, done.stdout.split())
+    assert fds_after == fds_before
+    assert abs(rss_after - rss_before) <= 0.05 * rss_before, (rss_before, rss_after)

@@ -20,10 +20,12 @@ from dreps_gym import Gaussian, reps_weights, update_policy
 from dreps_gym.adaptation import CENTRES, RATES, FitRule, advance_path, scale_within_bound
 from dreps_gym.dreps import KL_TOLERANCE
 from dreps_gym.gaussian import within_reach
+from dreps_gym.limits import MAX_POPULATION, MAX_REUSE
 from dreps_gym.numerics import logsumexp_rows, mean_of
 from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
 from trainers.strategies.base import StrategyState
 from trainers.strategies.restarts import IpopRestarts
+from trainers.strategies.reuse import check_reuse_buffer
 
 REUSE_WEIGHTINGS = ("mixture", "none")
 #: ``variant="paper"`` reproduces the paper's algorithm exactly; ``"improved"`` is the default of nDREPS
@@ -110,7 +112,7 @@ class REPS(IpopRestarts):
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
         params["epsilon"] = check_positive(params["epsilon"], "epsilon")
         if params["n_reuse"] is not None:
-            params["n_reuse"] = check_count(params["n_reuse"], "n_reuse")
+            params["n_reuse"] = check_count(params["n_reuse"], "n_reuse", 0, MAX_REUSE)
         params["kl_tolerance"] = check_non_negative(params["kl_tolerance"], "kl_tolerance")
         if params["reuse_weighting"] not in REUSE_WEIGHTINGS:
             raise ValueError(
@@ -152,7 +154,9 @@ class REPS(IpopRestarts):
         """How many earlier rollouts are kept after a batch of ``batch``: ``n_reuse`` (grown with the
         population after restarts), or :data:`REUSE_PER_ROLLOUT` × the batch when it is None."""
         n_reuse = self._setting("n_reuse")
-        return REUSE_PER_ROLLOUT * batch if n_reuse is None else self._grown(n_reuse)
+        if n_reuse is None:
+            return min(REUSE_PER_ROLLOUT * batch, MAX_REUSE)
+        return self._grown(n_reuse, MAX_REUSE)
 
     # ------------------------------------------------------------------ ask / tell
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
@@ -330,6 +334,13 @@ class REPS(IpopRestarts):
         self._buffer_thetas = np.asarray(arrays["buffer_thetas"], dtype=np.float64).reshape(-1, self.dim)
         self._buffer_rewards = np.asarray(arrays["buffer_rewards"], dtype=np.float64)
         self._buffer_batch = np.asarray(arrays["buffer_batch"], dtype=np.int64)
+        state = data.get("restart")
+        if self.params["restarts"] and state is not None:
+            self._set_restart_state(state, arrays)
+        check_reuse_buffer(
+            self._buffer_thetas, self._buffer_rewards, self._buffer_batch, data["batch_ids"],
+            len(arrays["batch_means"]), self.n_updates, self._n_reuse(MAX_POPULATION),
+        )  # fmt: skip
         self._batch_policies = {
             int(i): Gaussian(m, c)
             for i, m, c in zip(data["batch_ids"], arrays["batch_means"], arrays["batch_covs"], strict=True)

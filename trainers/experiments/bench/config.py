@@ -209,13 +209,9 @@ def describe(config: Mapping[str, Any]) -> list[str]:
 
 
 def load_bench_config(path: Path) -> dict[str, Any]:
-    from dreps_gym.extras import require
+    from trainers.experiments.config import read_yaml
 
-    yaml = require("yaml", "reading a YAML config")
-
-    if not Path(path).is_file():
-        raise ValueError(f"config file not found: {path}")
-    data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise ValueError(f"{path}: a benchmark config must be a mapping")
     return data
