@@ -20,7 +20,7 @@ from dreps_gym.gaussian import Gaussian
 from dreps_gym.registration import ENV_IDS, register_envs
 from dreps_gym.reps import reps_dual, reps_weights
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "ENV_IDS",
