@@ -166,10 +166,19 @@ def episodes_to(run: list[Row], threshold: float | None) -> float:
 
 
 def quartiles(values: list[float]) -> tuple[float, float, float]:
-    """(25 %, median, 75 %); a quartile that falls among runs that never reached is ∞."""
-    with np.errstate(invalid="ignore"):  # ∞ − ∞ between two runs that never reached
-        q = np.percentile(np.asarray(values, dtype=np.float64), [25, 50, 75])
-    return tuple(math.inf if math.isnan(v) else float(v) for v in q)  # type: ignore[return-value]
+    """(25 %, median, 75 %); a quartile that falls among runs that never reached is ∞.
+
+    The runs that never reached are ranked last by a finite stand-in (∞ in numpy's interpolation would
+    turn a quartile that sits exactly on a finite run into NaN), and a quartile past the largest finite
+    value is one of theirs."""
+    array = np.asarray(values, dtype=np.float64)
+    finite = array[np.isfinite(array)]
+    if finite.size == 0:
+        return math.inf, math.inf, math.inf
+    largest = float(finite.max())
+    stand_in = np.where(np.isfinite(array), array, 2.0 * abs(largest) + 1.0)
+    q = np.percentile(stand_in, [25, 50, 75])
+    return tuple(math.inf if v > largest else float(v) for v in q)  # type: ignore[return-value]
 
 
 def iqm_interval(values: list[float], reps: int = 2000, seed: int = 0) -> tuple[float, float, float]:

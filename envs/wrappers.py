@@ -116,9 +116,11 @@ def policy_controller(
 
 
 Job = tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]  # θ, episode seeds, (μ, σ)
-#: A batch is cut into about this many rounds (the progress bar's ticks); fewer rounds mean fewer
-#: synchronisation points, where one descheduled worker would stall the others.
-TARGET_ROUNDS = 5
+#: A batch is cut into about this many rounds (the progress bar's ticks). Every round waits for its
+#: slowest worker, so one round, where each worker's share averages over many episodes, balances
+#: uneven episode lengths best: on Hopper-v5 with 2 workers, 1.5-1.6x the in-process rate against
+#: 1.27x with 5 rounds (``benchmarks/bench_rollouts.py``).
+TARGET_ROUNDS = 1
 
 
 class RolloutWorker(gym.Wrapper):

@@ -204,6 +204,13 @@ def test_a_block_needs_its_command_and_a_file_under_docs_results(tmp_path: Path)
     assert results_blocks.commandless(beside) == []
     elsewhere = "# T\n`python -m dreps_gym x --out docs/results/y.md`\n## U\n" + text.split("\n", 1)[1]
     assert results_blocks.commandless(elsewhere), "a command of another section is not beside the block"
+    two = (
+        "# T\n`python -m dreps_gym bench c.yaml --out docs/results/a` and `... --out docs/results/b`\n"
+        "<!-- results: docs/results/a/h.md -->\n### target 1%\n<!-- /results -->\n"
+        "<!-- results: docs/results/b/h.md -->\n<!-- /results -->\n"
+    )
+    two = two.replace("`... --out docs/results/b`", "`python -m dreps_gym bench d.yaml --out docs/results/b`")
+    assert results_blocks.commandless(two) == [], "a heading inside a block starts no section"
     with pytest.raises(ValueError, match="under docs/results/ only"):
         results_blocks.fragment(tmp_path, "README.md")
     with pytest.raises(ValueError, match="no such file"):

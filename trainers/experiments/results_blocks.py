@@ -107,9 +107,11 @@ def stale(text: str, root: Path, page: str = "page") -> list[str]:
 def commandless(text: str, page: str = "page") -> list[str]:
     """One message per block with no command beside it: a ``python -m dreps_gym ...`` or ``python
     benchmarks/...`` line between the section's heading and the block, naming the file or its folder."""
-    messages = []
-    for block in blocks(text, page):
-        heading = max((m.start() for m in _HEADING.finditer(text, 0, block.start)), default=0)
+    messages, found = [], blocks(text, page)
+    inside = [(b.start, b.end) for b in found]  # a block's own headings (a file's tables) start no section
+    headings = [m.start() for m in _HEADING.finditer(text) if not any(a <= m.start() < z for a, z in inside)]
+    for block in found:
+        heading = max((h for h in headings if h < block.start), default=0)
         commands = [c.replace("\\\n", " ") for c in _COMMAND.findall(text, heading, block.start)]
         folder = str(Path(block.path).parent)
         if not any(block.path in c or re.search(rf"{re.escape(folder)}(?![\w.-])", c) for c in commands):
