@@ -400,9 +400,9 @@ def test_a_dead_vector_env_worker_is_named_with_its_exit_code_and_theta() -> Non
         env.reset(seed=0)
         thetas = np.zeros((4, env.param_dim))
         assert np.all(env.evaluate_batch(thetas)[0] == 0.0)
-        thetas[2] = 100.0  # row 2: the second round's first row, worker 0's
+        thetas[2] = 100.0  # row 2: worker 1's first row (each worker takes a contiguous half)
         with pytest.raises(
-            RuntimeError, match=r"rollout worker 0 died \(exit code 3\) while evaluating θ #2"
+            RuntimeError, match=r"rollout worker 1 died \(exit code 3\) while evaluating θ #2"
         ):
             env.evaluate_batch(thetas)
         assert np.all(env.evaluate_batch(np.zeros((4, env.param_dim)))[0] == 0.0)  # a fresh vector env
