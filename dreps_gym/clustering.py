@@ -17,6 +17,7 @@ from typing import Literal
 import numpy as np
 
 from dreps_gym.gaussian import Gaussian, floor_eigenvalues
+from dreps_gym.limits import MAX_RHO
 from dreps_gym.numerics import all_finite, cholesky_lower, mean_of, within_range
 from dreps_gym.validation import check_count, check_fraction, check_positive, check_samples
 
@@ -265,7 +266,7 @@ def cluster_samples(
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
     n_clusters = check_count(n_clusters, "n_clusters", 1)
     n_low, n_high = check_count(n_low, "n_low"), check_count(n_high, "n_high")
-    rho = 10.0 / policy.dim if rho is None else check_positive(rho, "rho")
+    rho = 10.0 / policy.dim if rho is None else check_positive(rho, "rho", MAX_RHO)
     tau = check_positive(tau, "tau")
     if selection not in ("two-means", "fixed"):
         raise ValueError(f"selection must be 'two-means' or 'fixed', got {selection!r}")

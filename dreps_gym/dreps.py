@@ -31,6 +31,7 @@ from scipy.optimize import minimize
 from dreps_gym.active_set import EVALUATION_LIMIT, NON_FINITE, minimize_active_set
 from dreps_gym.adaptation import PAPER_FIT, FitRule
 from dreps_gym.gaussian import Gaussian, blend, within_reach
+from dreps_gym.limits import MAX_HALVINGS
 from dreps_gym.numerics import shifted_exp, softmax, solve_lower, symmetric_eigenvalues
 from dreps_gym.reps import normalise_rewards, solve_normalised_eta, weights_at_eta
 from dreps_gym.validation import (
@@ -626,7 +627,7 @@ def update_policy(
     epsilon = check_positive(epsilon, "epsilon")
     xi, chi = check_non_negative(xi, "xi"), check_non_negative(chi, "chi")
     bound = epsilon * (1.0 + check_non_negative(kl_tolerance, "kl_tolerance"))
-    max_backtracks = check_count(max_backtracks, "max_backtracks")
+    max_backtracks = check_count(max_backtracks, "max_backtracks", 0, MAX_HALVINGS)
     nu_floor = split_nu_min(nu_min, low, nu_split)
     batch = _prepare(thetas, rewards, policy, epsilon, log_sampling, log_policy)
     clusters = _Clusters.of(batch, low, high)

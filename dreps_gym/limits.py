@@ -35,6 +35,15 @@ MAX_ENVS = 1_024
 MAX_EPISODES = 10_000
 MAX_EPISODE_STEPS = 10_000_000
 MAX_BASIS = 1_000
+#: Counters (a trainer's ``num_timesteps`` and ``n_updates``, a strategy's ``n_updates``, CMA-ES's
+#: iteration and evaluation counts, the observation normaliser's ``count``): 2⁵³, the largest integer
+#: float64 holds exactly and far inside TensorBoard's int64 steps. ``learn`` refuses a budget past it.
+MAX_COUNT = 2**53
+#: KL-guard halvings of ν_min and ξ (``max_backtracks``): 0.5⁶⁴ ≈ 5·10⁻²⁰ already leaves nothing to halve.
+MAX_HALVINGS = 64
+#: Eq. (4)'s weight ρ of the reward feature against the policy's spread (default 10/D): at most 10⁶
+#: policy standard deviations. Past it the features' squares leave float64.
+MAX_RHO = 1e6
 
 
 def grown(value: int, factor: float, times: int, limit: int) -> int:

@@ -88,11 +88,13 @@ def as_number(value: object, name: str) -> float:
     return float(value)
 
 
-def check_positive(value: object, name: str) -> float:
-    """A finite, strictly positive float."""
+def check_positive(value: object, name: str, maximum: float | None = None) -> float:
+    """A finite, strictly positive float, at most ``maximum`` when given (a documented bound)."""
     number = as_number(value, name)
     if not np.isfinite(number) or number <= 0.0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        raise ValueError(f"{name} must be a finite number > 0, got {short_repr(value)}")
+    if maximum is not None and number > maximum:
+        raise ValueError(f"{name} must be a number in (0, {maximum:g}], got {short_repr(value)}")
     return number
 
 

@@ -14,8 +14,14 @@ from typing import Any
 
 import numpy as np
 
+from dreps_gym.limits import MAX_COUNT
+
 #: Magnitudes up to this stay in units of 1 (their squares, times any realistic count, cannot overflow).
 _PLAIN = 2.0**400
+#: Largest sum of squared deviations per observation, in units: a deviation is below 2⁴⁰² in units of 1
+#: (values up to 2⁴⁰⁰, or below 4 in larger units), so ``m2 ≤ count · 2⁸⁰⁴``, and with ``count`` at most
+#: :data:`dreps_gym.limits.MAX_COUNT` every later merge stays finite.
+_M2_PER_OBSERVATION = 2.0**804
 
 
 def unit_for(magnitude: np.ndarray) -> np.ndarray:
@@ -85,4 +91,11 @@ class RunningNormalizer:
             raise ValueError("normalizer state: count must be >= 0, mean finite and m2 finite and >= 0")
         if not (powers and np.all(np.isfinite(m2))):
             raise ValueError("normalizer state: unit must hold powers of two >= 1 and m2 be finite")
+        if not (count <= MAX_COUNT and count.is_integer() and np.all(m2 <= count * _M2_PER_OBSERVATION)):
+            raise ValueError(
+                "normalizer state: count must be a whole number of observations in [0, 2**53] and m2 at "
+                f"most count * 2**804, got count {count:g} and m2 up to {float(m2.max(initial=0.0)):g}"
+            )
+        if not np.all(np.abs(mean) <= 2.0 * np.maximum(unit, _PLAIN)):
+            raise ValueError("normalizer state: mean must lie within twice its unit (or 2**401)")
         self.count, self.mean, self.m2, self.unit = count, mean, m2, unit

@@ -17,7 +17,7 @@ import numpy as np
 from stable_baselines3.common import utils as sb3_utils
 
 import dreps_gym
-from trainers.arguments import canonical_name, is_registered
+from trainers.arguments import TRAINER_KEYWORDS, canonical_name, is_registered
 from trainers.rollouts import GymLike
 from trainers.save_util import (
     FORMAT_NAME,
@@ -37,6 +37,14 @@ STATE_KEY = "state"
 #: Settings a model file never chooses, whatever it holds: where outputs are written. Files of earlier
 #: versions stored ``tensorboard_log``; it is ignored, and ``load(..., tensorboard_log=...)`` sets it.
 CALLER_CHOOSES = frozenset({"tensorboard_log"})
+#: The trainer settings a model file holds under ``hyperparameters`` (what :meth:`save` writes); any other
+#: key is refused, so a file cannot hand the trainer a keyword it never saved (``init_mean``, a path).
+SAVED_HYPERPARAMETERS = frozenset(
+    {
+        "n_rollouts", "seed", "verbose", "n_envs", "log_policy_mean", "image_interval", "env_kwargs",
+        "rollout_backend", "rollout_workers",
+    }
+)  # fmt: skip
 #: Prefix of the env's observation-normaliser arrays in a model file.
 NORMALIZER_PREFIX = "env.normalizer."
 
@@ -162,7 +170,7 @@ class TrainerPersistence:
             sb3_utils.get_system_info()
             print("== SAVED MODEL SYSTEM INFO ==")
             print(saved_info or "(this model file has no system info)")
-        saved = {k: v for k, v in data["hyperparameters"].items() if k not in CALLER_CHOOSES}
+        saved = _saved_settings(name, data["hyperparameters"])
         settings = {**saved, **dict(custom_objects or {}), **kwargs}
         if "n_envs" not in settings or ("n_envs" not in kwargs and not isinstance(env, str)):
             settings["n_envs"] = 1  # sub-processes are only made from an id; a given env is used as it is
@@ -211,6 +219,12 @@ class TrainerPersistence:
         """The strategy to build for a saved one, and its parameters; another strategy is an error."""
         saved = strat.get("name")
         params = dict(strat["params"])
+        trainer_keys = sorted(set(params) & set(TRAINER_KEYWORDS))
+        if trainer_keys:  # e.g. tensorboard_log: a file would choose where outputs go
+            raise ValueError(
+                f"{name}: strategy.params.{trainer_keys[0]}: a trainer setting, never a strategy parameter "
+                "(a model file does not choose it; pass it to load)"
+            )
         if requested is None:
             return cls._saved_strategy(name, strat), params
         saved_class = str(strat["class"]).partition(":")[2]
@@ -332,6 +346,18 @@ class TrainerPersistence:
 
     def _parameter_names(self) -> list[str]:
         return [f"{group}.{key}" for group, entries in self.get_parameters().items() for key in entries]
+
+
+def _saved_settings(name: str, hyperparameters: Mapping[str, Any]) -> dict[str, Any]:
+    """A file's trainer settings: those :meth:`TrainerPersistence.save` writes, without what the caller
+    chooses (:data:`CALLER_CHOOSES`); any other key is refused naming it."""
+    unknown = sorted(set(hyperparameters) - SAVED_HYPERPARAMETERS - CALLER_CHOOSES)
+    if unknown:
+        raise ValueError(
+            f"{name}: hyperparameters.{unknown[0]}: not a saved trainer setting "
+            f"(a model file holds {', '.join(sorted(SAVED_HYPERPARAMETERS))})"
+        )
+    return {k: v for k, v in hyperparameters.items() if k not in CALLER_CHOOSES}
 
 
 def _check_env_id(name: str, env_id: Any) -> None:

@@ -18,14 +18,18 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
+import tempfile
 import zipfile
 import zlib
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
+from dreps_gym.limits import MAX_COUNT
+from dreps_gym.validation import short_repr
 from trainers.untrusted import (
     MEMBER_LIMITS,
     check_array_sizes,
@@ -49,7 +53,9 @@ DATA_KEYS = ("strategy", "hyperparameters", "num_timesteps", "n_updates", "predi
 
 PathOrFile = str | Path | IO[bytes]
 #: Errors that a damaged or hand-edited field turns into inside the code that consumes it.
-_FIELD_ERRORS = (KeyError, TypeError, ValueError, IndexError, AttributeError, np.linalg.LinAlgError)
+_FIELD_ERRORS = (
+    KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError, np.linalg.LinAlgError,
+)  # fmt: skip
 
 
 def json_default(obj: Any) -> Any:
@@ -76,13 +82,13 @@ def is_file_object(source: Any) -> bool:
 def write_model_file(
     target: PathOrFile, data: Mapping[str, Any], arrays: Mapping[str, np.ndarray], version_line: str
 ) -> PathOrFile:
-    """Write the archive to a path (``.zip`` appended when missing, as SB3 does) or a file object."""
-    if not is_file_object(target):
-        path = Path(target)  # type: ignore[arg-type]
-        if path.suffix != ".zip":
-            path = path.with_name(path.name + ".zip")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        target = path
+    """Write the archive to a path (``.zip`` appended when missing, as SB3 does) or a file object.
+
+    A path is replaced atomically: the archive is written to a temporary file in the same folder, synced
+    to disk, then renamed over the target (and the folder synced), so a crash or an error mid-write
+    leaves the previous model whole and no partial file behind. Nothing is written that
+    :func:`read_model_file` would refuse (sizes, and the values :func:`check_data` bounds).
+    """
     text = json.dumps(data, default=json_default, indent=1)
     if len(text.encode("utf-8")) > MEMBER_LIMITS["data.json"]:
         raise ValueError(
@@ -91,14 +97,57 @@ def write_model_file(
         )
     sizes = ((key, np.shape(value), np.asarray(value).dtype.itemsize) for key, value in arrays.items())
     check_array_sizes(sizes, int(np.size(arrays["init_mean"])), "cannot save")  # load would refuse it
+    check_data("cannot save", json.loads(text), arrays)
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)  # compressed inside, stored in the zip: see trainers.untrusted
-    with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+    if is_file_object(target):
+        _write_archive(target, text, buffer.getvalue(), version_line)  # type: ignore[arg-type]
+        return target
+    path = Path(target)  # type: ignore[arg-type]
+    if path.suffix != ".zip":
+        path = path.with_name(path.name + ".zip")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _replace_atomically(path, lambda handle: _write_archive(handle, text, buffer.getvalue(), version_line))
+    return path
+
+
+def _write_archive(handle: IO[bytes], text: str, npz: bytes, version_line: str) -> None:
+    with zipfile.ZipFile(handle, "w", compression=zipfile.ZIP_DEFLATED) as archive:
         archive.writestr("data.json", text)
-        archive.writestr("arrays.npz", buffer.getvalue(), compress_type=zipfile.ZIP_STORED)
+        archive.writestr("arrays.npz", npz, compress_type=zipfile.ZIP_STORED)
         archive.writestr("version.txt", f"{FORMAT_NAME} {FORMAT_VERSION}\n{version_line}\n")
         archive.writestr(SYSTEM_INFO, system_info_text())
-    return target
+
+
+def _replace_atomically(path: Path, write: Callable[[IO[bytes]], None]) -> None:
+    """``write`` into a temporary file beside ``path``, fsync it, rename it over ``path``, fsync the folder;
+    on any failure the temporary file is removed and ``path`` is untouched."""
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(descriptor, "wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise
+    _sync_folder(path.parent)
+
+
+def _sync_folder(folder: Path) -> None:
+    """Make the rename durable (POSIX; a no-op where a folder cannot be opened, as on Windows)."""
+    try:
+        descriptor = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(descriptor)
+    except OSError:
+        pass
+    finally:
+        os.close(descriptor)
 
 
 def system_info_text() -> str:
@@ -140,7 +189,7 @@ def read_model_archive(source: PathOrFile) -> tuple[dict[str, Any], dict[str, np
         RecursionError,
     ) as err:
         raise ValueError(f"{name} is a corrupted dreps-gym model file: {err}") from err
-    _check_data(name, data, arrays)
+    check_data(name, data, arrays)
     return data, arrays, info
 
 
@@ -182,7 +231,9 @@ def _resolve(source: PathOrFile) -> PathOrFile:
     return path
 
 
-def _check_data(name: str, data: Any, arrays: Mapping[str, np.ndarray]) -> None:
+def check_data(name: str, data: Any, arrays: Mapping[str, np.ndarray]) -> None:
+    """The file-level checks of ``data.json`` and the initial arrays: ``load`` refuses what fails them,
+    and ``save`` runs them too before writing, so it never writes a file ``load`` would refuse."""
     if not isinstance(data, dict) or data.get("format") != FORMAT_NAME:
         raise ValueError(f"{name}: data.json is not dreps-gym trainer data")
     for key in DATA_KEYS:
@@ -190,8 +241,10 @@ def _check_data(name: str, data: Any, arrays: Mapping[str, np.ndarray]) -> None:
             raise ValueError(f"{name} is a corrupted dreps-gym model file: data.json lacks {key!r}")
     for key in ("num_timesteps", "n_updates"):
         value = data[key]
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise ValueError(f"{name}: data.json: {key} must be an integer >= 0, got {value!r}")
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_COUNT:
+            raise ValueError(
+                f"{name}: data.json: {key} must be an integer in [0, 2**53], got {short_repr(value)}"
+            )
     for key in ("strategy", "hyperparameters"):
         if not isinstance(data[key], dict):
             raise ValueError(f"{name}: data.json: {key} must be a mapping, got {type(data[key]).__name__}")

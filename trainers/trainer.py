@@ -56,7 +56,7 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 import dreps_gym
-from dreps_gym.limits import MAX_ENVS, MAX_POPULATION
+from dreps_gym.limits import MAX_COUNT, MAX_ENVS, MAX_POPULATION
 from trainers.arguments import (
     build_strategy,
     check_init_mean,
@@ -315,7 +315,7 @@ class EpisodicTrainer(TrainerPersistence):
         counters, logger folder and the strategy's state carry on, so splitting a run gives the same
         result as one call.
         """
-        total_timesteps = check_int(integral(total_timesteps), "total_timesteps", 1)
+        total_timesteps = check_int(integral(total_timesteps), "total_timesteps", 1, MAX_COUNT)
         log_interval = check_int(log_interval, "log_interval", 0)
         if self.env is None:
             raise ValueError("this model has no env: pass one to load(path, env=...) or call set_env(env)")
@@ -352,6 +352,11 @@ class EpisodicTrainer(TrainerPersistence):
             self._n_updates = 0
         else:
             total_timesteps += self.num_timesteps
+        if total_timesteps > MAX_COUNT - self.rollouts_per_update:  # a model file never holds more
+            raise ValueError(
+                f"total_timesteps: {self.num_timesteps:,} done plus this call's budget passes 2**53 "
+                "rollouts, the most a model counts"
+            )
         self._total_timesteps = total_timesteps
         self._num_timesteps_at_start = self.num_timesteps
         if not self._env_ready:

@@ -23,6 +23,7 @@ import io
 import json
 import math
 import re
+import tokenize
 import zipfile
 import zlib
 from collections.abc import Iterator
@@ -297,7 +298,8 @@ def _header(inner: zipfile.ZipFile, info: zipfile.ZipInfo, name: str) -> Header:
                 shape, fortran, dtype = np.lib.format.read_array_header_2_0(handle)
             else:
                 raise ValueError(f"npy format version {version} is not read")
-        except (ValueError, TypeError, SyntaxError) as err:
+        except (ValueError, TypeError, SyntaxError, tokenize.TokenError, RecursionError, MemoryError) as err:
+            # numpy tokenizes a version-1/2 header: an unclosed bracket is a TokenError, not a ValueError
             raise ValueError(f"{field}: bad .npy header: {' '.join(str(err).split())[:200]}") from None
         offset = handle.tell()
     if dtype.hasobject:

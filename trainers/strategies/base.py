@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from dreps_gym import Gaussian
-from dreps_gym.limits import MAX_DIM, MAX_POPULATION
+from dreps_gym.limits import MAX_COUNT, MAX_DIM, MAX_POPULATION
 from dreps_gym.validation import check_count, check_seed
 
 #: What ``get_state`` returns: JSON-serialisable data, and named numpy arrays.
@@ -127,4 +127,4 @@ class Strategy(abc.ABC):
         """Restore what :meth:`get_state` returned."""
         self._policy = Gaussian(arrays["mean"], arrays["cov"])
         restore_generator(self._rng, data["rng"], "rng")
-        self.n_updates = check_count(data["n_updates"], "n_updates")
+        self.n_updates = check_count(data["n_updates"], "n_updates", 0, MAX_COUNT)

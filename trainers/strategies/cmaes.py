@@ -28,8 +28,8 @@ import numpy as np
 
 from dreps_gym import Gaussian
 from dreps_gym.extras import require
-from dreps_gym.limits import MAX_INCPOPSIZE, MAX_POPULATION, MAX_RESTARTS, grown
-from dreps_gym.validation import check_count, check_positive, check_samples
+from dreps_gym.limits import MAX_COUNT, MAX_INCPOPSIZE, MAX_POPULATION, MAX_RESTARTS, grown
+from dreps_gym.validation import check_count, check_positive, check_samples, short_repr
 from trainers.strategies.base import Strategy, StrategyState
 
 #: Options the strategy sets itself; users change them through the strategy's own parameters.
@@ -61,13 +61,47 @@ class _GeneratorNormal:
         return self.rng.standard_normal(shape)
 
 
+#: The pycma options a strategy, a config or a model file may set, each with its documented range
+#: (``docs/guarantees.md``): ``(kind, lowest, highest)``, kind ``"bool"``, ``"count"`` (an integer),
+#: ``"number"`` (an int or float, never NaN; ±inf only where the range reaches it) or ``"bool-or-count"``.
+#: Any other option (logging and file output, callbacks, samplers, bounds) is refused: each one pycma reads
+#: is a way for a file to hang it (``CMA_mu: 10**8`` took pycma past 25 s) or to make it write files.
+#: ``CMA_mu`` is also checked against the population (at most ``popsize`` parents).
+CMA_OPTIONS: dict[str, tuple[str, float, float]] = {
+    "CMA_active": ("bool", 0, 1),
+    "CMA_elitist": ("bool", 0, 1),
+    "CMA_diagonal": ("bool-or-count", 0, MAX_COUNT),
+    "CMA_mu": ("count", 1, MAX_POPULATION),
+    "CMA_cmean": ("number", 1e-6, 10.0),
+    "CMA_on": ("number", 0.0, 10.0),
+    "CMA_rankmu": ("number", 0.0, 10.0),
+    "CMA_rankone": ("number", 0.0, 10.0),
+    "CSA_dampfac": ("number", 1e-6, 1e6),
+    "popsize_factor": ("number", 1.0, MAX_INCPOPSIZE),
+    "ftarget": ("number", -math.inf, math.inf),
+    "maxfevals": ("number", 1.0, math.inf),
+    "maxiter": ("number", 1.0, math.inf),
+    "tolfun": ("number", 0.0, 1e300),
+    "tolfunhist": ("number", 0.0, 1e300),
+    "tolfunrel": ("number", 0.0, 1e300),
+    "tolx": ("number", 0.0, 1e300),
+    "tolupsigma": ("number", 1.0, math.inf),
+    "tolfacupx": ("number", 1.0, math.inf),
+    "tolconditioncov": ("number", 1.0, math.inf),
+    "tolflatfitness": ("count", 0, MAX_COUNT),
+    "tolstagnation": ("count", 0, MAX_COUNT),
+    "minstd": ("number", 0.0, 1e300),
+    "mindx": ("number", 0.0, 1e300),
+}
+
+
 def check_cma_options(options: Any) -> dict[str, Any]:
-    """pycma options as a plain dict: known names only, and values that are numbers, booleans, None or
-    lists of numbers.
+    """pycma options as a plain dict: only those of :data:`CMA_OPTIONS`, each within its range.
 
     Strings are refused: pycma evaluates a string option as a Python expression (its filter stops
     ``__import__``, not ``9**9**8``, which never returns), and a model file or a config hands its options
-    to pycma. pycma's own defaults, many of them strings, are pycma's and stay as they are.
+    to pycma. Numbers are bounded for the same reason: pycma allocates and loops by them before any
+    check of its own. pycma's own defaults, many of them strings, are pycma's and stay as they are.
     """
     if options is None:
         return {}
@@ -79,13 +113,41 @@ def check_cma_options(options: Any) -> dict[str, Any]:
     for key, value in options.items():
         if key in _RESERVED_OPTIONS:
             raise ValueError(f"cma_options: {key!r} is set by the strategy; use its {_RESERVED_OPTIONS[key]}")
-        if not _is_plain(value):
-            shown = repr(value) if len(repr(value)) <= 60 else f"{repr(value)[:57]}..."
+        if key not in CMA_OPTIONS:
             raise ValueError(
-                f"cma_options.{key}: must be a number, a bool, None or a list of numbers (pycma evaluates "
-                f"strings as Python code, so none are accepted), got {type(value).__name__} {shown}"
+                f"cma_options.{key}: not an option a model may carry (those are {', '.join(CMA_OPTIONS)})"
             )
-    return dict(options)
+        _check_cma_option(key, value)
+    return {key: _plain(value) for key, value in options.items()}
+
+
+def _check_cma_option(key: str, value: Any) -> None:
+    """One option's value of the kind and within the range :data:`CMA_OPTIONS` gives it."""
+    kind, lowest, highest = CMA_OPTIONS[key]
+    is_bool = isinstance(value, (bool, np.bool_))
+    is_int = isinstance(value, (int, np.integer)) and not is_bool
+    is_number = is_int or (isinstance(value, (float, np.floating)) and not math.isnan(value))
+    if isinstance(value, str):
+        raise ValueError(
+            f"cma_options.{key}: must be a number or a bool (pycma evaluates strings as Python code, so "
+            f"none are accepted), got str {short_repr(value)}"
+        )
+    ok = {
+        "bool": is_bool,
+        "count": is_int and lowest <= value <= highest,
+        "bool-or-count": is_bool or (is_int and lowest <= value <= highest),
+        "number": is_number and lowest <= value <= highest,
+    }[kind]
+    if not ok:
+        span = f"in [{lowest:g}, {highest:g}]"
+        wanted = {"bool": "true or false", "bool-or-count": f"a bool or an integer {span}"}
+        what = wanted.get(kind, f"{'an integer' if kind == 'count' else 'a number'} {span}")
+        raise ValueError(f"cma_options.{key}: must be {what}, got {type(value).__name__} {short_repr(value)}")
+
+
+def _plain(value: Any) -> Any:
+    """numpy scalars as Python ones (the options go into JSON)."""
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _cma() -> Any:
@@ -102,14 +164,6 @@ def unknown_cma_options(options: Mapping[str, Any]) -> dict[str, list[str]]:
         for name in options
         if name not in known
     }
-
-
-def _is_plain(value: Any, depth: int = 0) -> bool:
-    """A number, a bool or None, or a list of them nested at most twice (pycma's ``bounds`` is
-    ``[lower, upper]``, each a number or a list); finite or not, never a string."""
-    if isinstance(value, (list, tuple)):
-        return depth < 2 and len(value) <= MAX_POPULATION and all(_is_plain(v, depth + 1) for v in value)
-    return value is None or isinstance(value, (bool, int, float, np.bool_, np.integer, np.floating))
 
 
 class CMAES(Strategy):
@@ -174,7 +228,21 @@ class CMAES(Strategy):
         }
         if popsize is not None:
             options["popsize"] = int(popsize)
+        self._check_population(options)
         return cma.CMAEvolutionStrategy(self._x0.tolist(), self._sigma0, options)
+
+    def _check_population(self, options: Mapping[str, Any]) -> None:
+        """pycma's population (``popsize``, else its default ``4 + ⌊3 ln D⌋``, times ``popsize_factor``)
+        within :data:`MAX_POPULATION`, and ``CMA_mu`` parents at most that many, before pycma sees them."""
+        base = options.get("popsize") or 4 + int(3 * math.log(self.dim))
+        population = int(base * float(options.get("popsize_factor", 1)))
+        if population > MAX_POPULATION:
+            raise ValueError(
+                f"cma_options.popsize_factor: a population of {population:,}; at most {MAX_POPULATION:,}"
+            )
+        mu = options.get("CMA_mu")
+        if mu is not None and mu > population:
+            raise ValueError(f"cma_options.CMA_mu: {mu:,} parents exceed the population of {population}")
 
     # ------------------------------------------------------------------ what the trainer reads
     @property
@@ -449,19 +517,25 @@ def _restore(es: Any, kinds: Any, values: Any, arrays: Mapping[str, np.ndarray])
         current = getattr(owner, attr, None)
         if current is not None and _classify(current) is None:
             raise ValueError(f"CMA-ES state: cma.{path} would replace pycma's {type(current).__name__}")
-        _check_same_type(path, current, value)
+        value = _check_same_type(path, current, value)
         if isinstance(current, np.ndarray) and isinstance(value, np.ndarray) and current.shape != value.shape:
             raise ValueError(f"CMA-ES state: cma.{path} has shape {value.shape}, pycma's has {current.shape}")
         setattr(owner, attr, value)
         restored[path] = value
 
 
-def _check_same_type(path: str, current: Any, value: Any) -> None:
-    """A restored value must be of the kind pycma's fresh instance holds there: a string where pycma
-    counts iterations (``countiter``) would only fail inside a later ``tell``. ``None`` in the fresh
-    instance (set later by pycma) takes any plain value; numbers take numbers."""
+def _check_same_type(path: str, current: Any, value: Any) -> Any:
+    """A restored value of the kind pycma's fresh instance holds there, as pycma would hold it.
+
+    A string where pycma counts iterations (``countiter``) or computes a rate (``c1_dynamic``, None until
+    the first update) would only fail inside a later ``tell``: a string is taken only where the fresh
+    instance holds one, and ``None`` in the fresh instance takes None, a bool or a number. Numbers
+    take numbers (a float where pycma holds a float, so ``cs = 2**63`` is not a Python int reaching
+    ``np.sqrt``); every integer is within ±2⁵³ and no number is NaN (see :func:`_check_plain`)."""
+    if not isinstance(value, np.ndarray) and not _holds_arrays(value):
+        _check_plain(path, value, strings=isinstance(current, str) or _holds_strings(current))
     if current is None or isinstance(current, np.ndarray):
-        return
+        return value
     numbers = (int, float, np.integer, np.floating)
     if isinstance(current, (bool, np.bool_)):
         same = isinstance(value, (bool, np.bool_))
@@ -474,6 +548,33 @@ def _check_same_type(path: str, current: Any, value: Any) -> None:
     if not same:
         kind, given = type(current).__name__, type(value).__name__
         raise ValueError(f"CMA-ES state: cma.{path} must be {kind} like pycma's, got {given}")
+    if isinstance(current, (float, np.floating)) and not isinstance(value, (float, np.floating)):
+        return float(value)
+    return value
+
+
+def _holds_arrays(value: Any) -> bool:
+    return isinstance(value, list) and any(isinstance(v, np.ndarray) for v in value)
+
+
+def _holds_strings(current: Any) -> bool:
+    return isinstance(current, (list, tuple)) and any(isinstance(v, str) for v in current)
+
+
+def _check_plain(path: str, value: Any, strings: bool) -> None:
+    """None, a bool, an integer within ±2⁵³, a float that is not NaN (±inf: pycma's own start values),
+    a string only where ``strings``; lists of those, one level deep."""
+    items = value if isinstance(value, (list, tuple)) else [value]
+    for item in items:
+        if isinstance(item, (list, tuple)) and item is not value:
+            raise ValueError(f"CMA-ES state: cma.{path} must be a flat list")
+        if isinstance(item, str) and not strings:
+            raise ValueError(f"CMA-ES state: cma.{path}: a string where pycma holds none, {short_repr(item)}")
+        is_int = isinstance(item, (int, np.integer)) and not isinstance(item, (bool, np.bool_))
+        if is_int and abs(int(item)) > MAX_COUNT:
+            raise ValueError(f"CMA-ES state: cma.{path}: integers lie within ±2**53, got {short_repr(item)}")
+        if isinstance(item, (float, np.floating)) and math.isnan(item):
+            raise ValueError(f"CMA-ES state: cma.{path} is NaN")
 
 
 def _restore_items(es: Any, path: str, value: Any) -> None:
@@ -509,7 +610,8 @@ def _decode(path: str, kind: str, values: Mapping[str, Any], arrays: Mapping[str
         return value if kind == "list" else tuple(value)
     casts = {"float64": np.float64, "int64": np.int64, "bool_": np.bool_}
     if kind not in casts or isinstance(value, (str, list, dict, type(None))):
-        raise ValueError(f"{field} has an unknown kind {kind!r} or a wrong value {value!r}")
+        raise ValueError(f"{field} has an unknown kind {kind!r} or a wrong value {short_repr(value)}")
+    _check_plain(path, value, strings=False)
     return casts[kind](value)
 
 

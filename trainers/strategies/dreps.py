@@ -14,6 +14,7 @@ import numpy as np
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.dreps import MAX_BACKTRACKS, split_nu_min
+from dreps_gym.limits import MAX_HALVINGS, MAX_RHO
 from dreps_gym.validation import check_count, check_fraction, check_non_negative, check_positive
 from trainers.strategies.reps import REPS
 
@@ -75,11 +76,12 @@ class DREPS(REPS):
                 f" values cannot be given), got {params['nu_min']!r}"
             )
         params["nu_min"] = check_non_negative(params["nu_min"], "nu_min")
-        for key in ("n_low", "n_high", "max_backtracks"):
+        for key in ("n_low", "n_high"):
             params[key] = check_count(params[key], key)
+        params["max_backtracks"] = check_count(params["max_backtracks"], "max_backtracks", 0, MAX_HALVINGS)
         params["n_clusters"] = check_count(params["n_clusters"], "n_clusters", 1)
         if params["rho"] is not None:
-            params["rho"] = check_positive(params["rho"], "rho")
+            params["rho"] = check_positive(params["rho"], "rho", MAX_RHO)
         params["tau"] = check_positive(params["tau"], "tau")
         if params["selection"] not in ("two-means", "fixed"):
             raise ValueError(f"selection must be 'two-means' or 'fixed', got {params['selection']!r}")
