@@ -148,6 +148,10 @@ def advance_path(
     return path, 2.0 * (rate / damping) * (float(np.linalg.norm(path)) / expected_norm(policy.dim) - 1.0)
 
 
+#: ``exp`` of more overflows float64 (e⁷⁰⁹ ≈ 8·10³⁰⁷).
+_LOG_FACTOR_MAX = 709.0
+
+
 def scale_within_bound(
     old: Gaussian, new: Gaussian, log_factor: float, bound: float, kl: float | None = None
 ) -> tuple[Gaussian, float, float]:
@@ -162,9 +166,10 @@ def scale_within_bound(
     base = new.kl(old) if kl is None else kl
     trace = new.trace_ratio(old)
     for _ in range(60):
-        factor = float(np.exp(log_factor))
-        if base + 0.5 * ((factor - 1.0) * trace - old.dim * log_factor) <= bound:
-            break
+        if log_factor < _LOG_FACTOR_MAX:  # past it exp overflows: no bound admits such a factor
+            factor = float(np.exp(log_factor))
+            if base + 0.5 * ((factor - 1.0) * trace - old.dim * log_factor) <= bound:
+                break
         log_factor *= 0.5
     else:
         return new, 1.0, base

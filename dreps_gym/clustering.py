@@ -17,9 +17,9 @@ from typing import Literal
 import numpy as np
 
 from dreps_gym.gaussian import Gaussian, floor_eigenvalues
-from dreps_gym.limits import MAX_RHO
+from dreps_gym.limits import MAX_RHO, TAU_RANGE
 from dreps_gym.numerics import all_finite, cholesky_lower, mean_of, within_range
-from dreps_gym.validation import check_count, check_fraction, check_positive, check_samples
+from dreps_gym.validation import check_count, check_fraction, check_positive, check_samples, check_within
 
 Selection = Literal["two-means", "fixed"]
 _MAX_LLOYD_ITER = 100
@@ -28,6 +28,10 @@ MIN_MEMBERS = 2
 #: Least weight of the policy's covariance in a cluster's (``low_shrinkage=0`` included): a cluster of
 #: ≤ D members has a singular sample covariance, and a repulsor must stay a proper Gaussian.
 MIN_SHRINKAGE = 1e-3
+#: Features larger than this are clustered in units of a power of two (k-means' labels do not change,
+#: and scaling by a power of two is exact): their squared distances would overflow float64.
+_FEATURE_SCALE = 2.0**400
+_FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
 class ClusterGaussian(Gaussian):
@@ -181,6 +185,7 @@ def _fit_cluster(
         cluster = ClusterGaussian._from_arrays(mean, policy.cov, policy.chol)
     else:
         centred = points - mean
+        _check_spread(centred)
         cov = (1.0 - shrink) * ((centred * member_weights[:, None]).T @ centred) + shrink * policy.cov
         if not all_finite(cov):
             raise ValueError("thetas: a cluster's covariance overflows float64")
@@ -204,10 +209,26 @@ def _diagonal_cluster(
     if shrink == 1.0:
         return ClusterGaussian._from_variances(mean, policy.variances)
     centred = points - mean
+    _check_spread(centred)
     variances = (1.0 - shrink) * (weights @ (centred * centred)) + shrink * policy.variances
     if not all_finite(variances):
         raise ValueError("thetas: a cluster's covariance overflows float64")
     return ClusterGaussian._from_variances(mean, np.maximum(variances, shrink * policy.variances))
+
+
+def _in_safe_units(features: np.ndarray) -> np.ndarray:
+    """``features`` divided by a power of two near their largest magnitude when that passes 2⁴⁰⁰, so the
+    squared distances of k-means stay finite; as they are otherwise (the labels are the same either way)."""
+    largest = float(np.abs(features).max())
+    if largest <= _FEATURE_SCALE:
+        return features
+    return np.ldexp(features, -int(np.frexp(largest)[1]))
+
+
+def _check_spread(centred: np.ndarray) -> None:
+    """Refuse members whose weighted second moments would overflow float64, before computing them."""
+    if float(np.abs(centred).max(initial=0.0)) > np.sqrt(_FLOAT_MAX / max(centred.size, 1)):
+        raise ValueError("thetas: a cluster's covariance overflows float64")
 
 
 def select_clusters(
@@ -226,7 +247,7 @@ def select_clusters(
         return []
     transformed = transformed_value(values, policy.variances if policy.is_diagonal else policy.cov, rho)
     features = np.column_stack([thetas - policy.mean, transformed])
-    labels = kmeans(features, n_clusters)
+    labels = kmeans(_in_safe_units(features), n_clusters)
     n_found = int(labels.max()) + 1
     sizes = np.bincount(labels, minlength=n_found)
     cluster_means = np.bincount(labels, weights=transformed, minlength=n_found) / sizes
@@ -267,7 +288,7 @@ def cluster_samples(
     n_clusters = check_count(n_clusters, "n_clusters", 1)
     n_low, n_high = check_count(n_low, "n_low"), check_count(n_high, "n_high")
     rho = 10.0 / policy.dim if rho is None else check_positive(rho, "rho", MAX_RHO)
-    tau = check_positive(tau, "tau")
+    tau = check_within(tau, "tau", *TAU_RANGE)
     if selection not in ("two-means", "fixed"):
         raise ValueError(f"selection must be 'two-means' or 'fixed', got {selection!r}")
     if low_shrinkage is not None:

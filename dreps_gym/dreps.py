@@ -31,7 +31,7 @@ from scipy.optimize import minimize
 from dreps_gym.active_set import EVALUATION_LIMIT, NON_FINITE, minimize_active_set
 from dreps_gym.adaptation import PAPER_FIT, FitRule
 from dreps_gym.gaussian import Gaussian, blend, within_reach
-from dreps_gym.limits import MAX_HALVINGS
+from dreps_gym.limits import MAX_HALVINGS, MAX_KL
 from dreps_gym.numerics import shifted_exp, softmax, solve_lower, symmetric_eigenvalues
 from dreps_gym.reps import normalise_rewards, solve_normalised_eta, weights_at_eta
 from dreps_gym.validation import (
@@ -40,6 +40,7 @@ from dreps_gym.validation import (
     check_non_negative,
     check_positive,
     check_samples,
+    check_within,
 )
 
 NuSplit = Literal["paper", "equal"]
@@ -350,8 +351,8 @@ def dreps_weights(
     """
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
     low, high = check_clusters(low, "low", policy.dim), check_clusters(high, "high", policy.dim)
-    epsilon = check_positive(epsilon, "epsilon")
-    xi, chi = check_non_negative(xi, "xi"), check_non_negative(chi, "chi")
+    epsilon = check_positive(epsilon, "epsilon", MAX_KL)
+    xi, chi = check_within(xi, "xi", 0.0, MAX_KL), check_within(chi, "chi", 0.0, MAX_KL)
     nu_floor = split_nu_min(nu_min, low, nu_split)
     batch = _prepare(thetas, rewards, policy, epsilon, log_sampling)
     return _batch_weights(batch, _Clusters.of(batch, low, high), xi, chi, nu_floor)
@@ -624,8 +625,8 @@ def update_policy(
     """
     thetas, rewards = check_samples(thetas, rewards, policy.dim)
     low, high = check_clusters(low, "low", policy.dim), check_clusters(high, "high", policy.dim)
-    epsilon = check_positive(epsilon, "epsilon")
-    xi, chi = check_non_negative(xi, "xi"), check_non_negative(chi, "chi")
+    epsilon = check_positive(epsilon, "epsilon", MAX_KL)
+    xi, chi = check_within(xi, "xi", 0.0, MAX_KL), check_within(chi, "chi", 0.0, MAX_KL)
     bound = epsilon * (1.0 + check_non_negative(kl_tolerance, "kl_tolerance"))
     max_backtracks = check_count(max_backtracks, "max_backtracks", 0, MAX_HALVINGS)
     nu_floor = split_nu_min(nu_min, low, nu_split)

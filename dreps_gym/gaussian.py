@@ -50,7 +50,8 @@ class Gaussian:
     def __init__(self, mean: np.ndarray, cov: np.ndarray) -> None:
         mean_arr = as_vector(mean, "mean")
         cov_arr = as_matrix(cov, "cov", mean_arr.size)
-        if np.abs(cov_arr - cov_arr.T).max() > 1e-8 * np.abs(cov_arr).max():
+        halved = 0.5 * cov_arr  # halves: the difference of entries near ±1.8e308 would overflow
+        if np.abs(halved - halved.T).max() > 1e-8 * np.abs(halved).max():
             raise ValueError("cov must be symmetric")
         self._assign(mean_arr, cov_arr)
 
@@ -88,7 +89,7 @@ class Gaussian:
 
     def _assign(self, mean: np.ndarray, cov: np.ndarray, chol: np.ndarray | None = None) -> None:
         if chol is None:
-            cov = 0.5 * (cov + cov.T)
+            cov = _symmetrised(cov)
             chol = cholesky_lower(cov)
             if chol is None:
                 raise ValueError("cov must be positive definite (its Cholesky factorisation failed)")
@@ -173,9 +174,11 @@ class Gaussian:
             raise ValueError(f"X must have shape (n, {self.dim}) or ({self.dim},), got {np.shape(X)}")
         centred = X - self.mean
         if self._var is not None:  # a matrix-vector product: one pass, no (n, D) temporary but centred
-            return np.square(centred, out=centred) @ (1.0 / self._var)
+            with np.errstate(over="ignore"):  # inf: too far for float64 (see within_reach)
+                return np.square(centred, out=centred) @ (1.0 / self._var)
         white = solve_lower(self.chol, centred.T)
-        return (white * white).sum(axis=0)
+        with np.errstate(over="ignore"):  # inf: a row too far for float64, which within_reach refuses
+            return (white * white).sum(axis=0)
 
     def logpdf(self, X: np.ndarray) -> np.ndarray | float:
         """Log-density at the rows of ``X``; a float for a single vector of shape ``(D,)``."""
@@ -193,7 +196,8 @@ class Gaussian:
             raise ValueError(f"other has dimension {other.dim}, expected {self.dim}")
         trace_term = self.trace_ratio(other)
         whitened_mean = other.whiten(self.mean - other.mean)
-        mahalanobis = float(whitened_mean @ whitened_mean)
+        with np.errstate(over="ignore"):  # inf: the means are farther apart than float64 measures
+            mahalanobis = float(whitened_mean @ whitened_mean)
         value = 0.5 * (trace_term + mahalanobis - self.dim + other._log_det - self._log_det)
         return max(value, 0.0)
 
@@ -280,6 +284,17 @@ def diagonal_from_moments(
     if not floor > 0.0:
         raise ValueError("cannot fit a covariance: all samples coincide (give min_eig to floor it)")
     return Gaussian._from_variances(mean, np.maximum(variances, floor))
+
+
+_HALF_MAX = 0.5 * float(np.finfo(np.float64).max)
+
+
+def _symmetrised(cov: np.ndarray) -> np.ndarray:
+    """``(cov + covᵀ)/2``; from halves when an entry is past half of float64's largest (the sum would
+    overflow), which rounds differently only for subnormal entries."""
+    if float(np.abs(cov).max()) > _HALF_MAX:
+        return 0.5 * cov + 0.5 * cov.T
+    return 0.5 * (cov + cov.T)
 
 
 def resolution_floor(mean: np.ndarray) -> float:

@@ -41,9 +41,16 @@ MAX_BASIS = 1_000
 MAX_COUNT = 2**53
 #: KL-guard halvings of ν_min and ξ (``max_backtracks``): 0.5⁶⁴ ≈ 5·10⁻²⁰ already leaves nothing to halve.
 MAX_HALVINGS = 64
+#: The KL bounds of an update, in nats: ε (``epsilon``), and DREPS' ξ and χ (``xi``, ``chi``): past 10³
+#: the dual's terms leave float64 (ε = 10¹⁵⁴ and χ = 10³⁰⁸ overflowed the solver) and nothing is bounded in
+#: any useful sense (the paper uses ε of 0.5–1, ξ = 5).
+MAX_KL = 1e3
 #: Eq. (4)'s weight ρ of the reward feature against the policy's spread (default 10/D): at most 10⁶
 #: policy standard deviations. Past it the features' squares leave float64.
 MAX_RHO = 1e6
+#: The offset τ of the low-reward value 1/(r̃ + τ) (r̃ in [0, 1], default 0.1): within [10⁻¹², 10¹²].
+#: Below, 1/τ leaves float64 at τ = 5·10⁻³²⁴; above, every value is the same to float64.
+TAU_RANGE = (1e-12, 1e12)
 
 
 def grown(value: int, factor: float, times: int, limit: int) -> int:

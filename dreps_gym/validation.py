@@ -98,6 +98,14 @@ def check_positive(value: object, name: str, maximum: float | None = None) -> fl
     return number
 
 
+def check_within(value: object, name: str, lowest: float, highest: float) -> float:
+    """A number in ``[lowest, highest]`` (NaN and inf refused with any finite bounds)."""
+    number = as_number(value, name)
+    if not lowest <= number <= highest:
+        raise ValueError(f"{name} must be a number in [{lowest:g}, {highest:g}], got {short_repr(value)}")
+    return number
+
+
 def check_non_negative(value: object, name: str) -> float:
     """A finite float ≥ 0."""
     number = as_number(value, name)

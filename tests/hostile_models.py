@@ -103,6 +103,11 @@ def npy_raw(arrays: dict[str, np.ndarray]) -> dict[str, bytes]:
 def npy_header(descr: str, shape: tuple[int, ...], body: bytes = b"", version: int = 1) -> bytes:
     """An ``.npy`` file with a hand-written header (any shape it likes) and ``body``."""
     header = f"{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape!r}, }}"
+    return npy_text_header(header, body, version)
+
+
+def npy_text_header(header: str, body: bytes = b"", version: int = 1) -> bytes:
+    """An ``.npy`` file whose header is ``header`` as given (padded as numpy pads), then ``body``."""
     header += " " * (64 - (len(header) + 11) % 64) + "\n"
     size = struct.pack("<H", len(header)) if version == 1 else struct.pack("<I", len(header))
     return b"\x93NUMPY" + bytes([version, 0]) + size + header.encode("latin1") + body
@@ -313,6 +318,11 @@ def _npz_level(add: Callable[..., None], reps: dict[str, bytes]) -> None:
             "arrays.npz": npz_members({f"a{i}": raw["init_mean"] for i in range(5000)}, zipfile.ZIP_STORED),
         },
     )
+    unclosed = (
+        b"\x93NUMPY\x01\x00\x40\x00{'descr': '<f8', 'fortran_order': False, 'shape': (2," + b" " * 4 + b"\n"
+    )
+    add("npy_header_unclosed_bracket", r"arrays\.npz: strategy\.mean: bad \.npy header",
+        {**reps, "arrays.npz": npz_members({**raw, "strategy.mean": unclosed + b"\0" * 16})})  # fmt: skip
     add("npz_not_npy", r"arrays\.npz: notes\.txt: not an \.npy array",
         {**reps, "arrays.npz": npz_members({**raw, "notes.txt": b"hello"})})  # fmt: skip
     add("npy_five_axes", r"arrays\.npz: strategy\.mean: declares shape \(1, 1, 1, 1, 2\)",
@@ -371,6 +381,17 @@ def _field_level(
         with_data(cma, setter(*params, "cma_options", value={"CMA_active": ["__import__('os')"]})),
     )
     add("cma_popsize_10e9", r"popsize", with_data(cma, setter(*params, "popsize", value=10**9)))
+    values = ("strategy", "state", "cma", "values")
+    add("cma_mu_10e8", r"cma_options\.CMA_mu",
+        with_data(cma, setter(*params, "cma_options", value={"CMA_mu": 10**8})))  # fmt: skip
+    add("cma_mu_past_the_population", r"cma_options\.CMA_mu: 1,000 parents",
+        with_data(cma, setter(*params, "cma_options", value={"CMA_mu": 1000})))  # fmt: skip
+    add("cma_option_writes_files", r"cma_options\.verb_log: not an option",
+        with_data(cma, setter(*params, "cma_options", value={"verb_log": 1})))  # fmt: skip
+    add("cma_c1_dynamic_string", r"cma\.c1_dynamic: a string",
+        with_data(cma, setter(*values, "c1_dynamic", value="x")))  # fmt: skip
+    add("cma_cs_2e63", r"cma\.adapt_sigma\.cs: integers lie within",
+        with_data(cma, setter(*values, "adapt_sigma.cs", value=2**63)))  # fmt: skip
     add("cma_state_popsize_10e9", r"cma\.popsize",
         with_data(cma, setter("strategy", "state", "cma", "popsize", value=10**9)))  # fmt: skip
     add("cma_countiter_string", r"cma\.countiter",
@@ -412,6 +433,20 @@ def _field_level(
         with_data(restarts, setter(*state, "optima_rewards", value=[1.0, 2.0, 3.0])))  # fmt: skip
     add("restarts_10e9", r"restarts", with_data(restarts, setter(*params, "restarts", value=10**9)))
     add("num_timesteps_float", r"num_timesteps", with_data(reps, setter("num_timesteps", value=1e300)))
+    add("num_timesteps_10e99", r"num_timesteps is at most 2\*\*53",
+        with_data(reps, setter("num_timesteps", value=10**99)))  # fmt: skip
+    add("strategy_n_updates_10e19", r"strategy\.state: n_updates",
+        with_data(reps, setter("strategy", "state", "n_updates", value=10**19)))  # fmt: skip
+    add(
+        "max_backtracks_2e63",
+        r"max_backtracks",
+        with_data(restarts, setter(*params, "max_backtracks", value=2**63)),
+    )
+    add("rho_1e308", r"rho", with_data(restarts, setter(*params, "rho", value=1e308)))
+    add("params_choose_tensorboard_log", r"strategy\.params\.tensorboard_log",
+        with_data(reps, setter(*params, "tensorboard_log", value="../elsewhere")))  # fmt: skip
+    add("hyperparameters_unknown_key", r"hyperparameters\.init_mean: not a saved trainer setting",
+        with_data(reps, setter(*hyper, "init_mean", value=[0.0, 0.0])))  # fmt: skip
     add("env_id_imports_a_module", r"env_id",
         with_data(reps, setter("env_id", value="some_module_never_imported:Task-v0")))  # fmt: skip
 

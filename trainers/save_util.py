@@ -241,10 +241,10 @@ def check_data(name: str, data: Any, arrays: Mapping[str, np.ndarray]) -> None:
             raise ValueError(f"{name} is a corrupted dreps-gym model file: data.json lacks {key!r}")
     for key in ("num_timesteps", "n_updates"):
         value = data[key]
-        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_COUNT:
-            raise ValueError(
-                f"{name}: data.json: {key} must be an integer in [0, 2**53], got {short_repr(value)}"
-            )
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ValueError(f"{name}: data.json: {key} must be an integer >= 0, got {short_repr(value)}")
+        if value > MAX_COUNT:
+            raise ValueError(f"{name}: data.json: {key} is at most 2**53, got {short_repr(value)}")
     for key in ("strategy", "hyperparameters"):
         if not isinstance(data[key], dict):
             raise ValueError(f"{name}: data.json: {key} must be a mapping, got {type(data[key]).__name__}")

@@ -194,6 +194,8 @@ class EpisodicTrainer(TrainerPersistence):
         self._num_timesteps_at_start = 0
         self._n_updates = 0
         self._logger: Logger | None = None
+        #: What the logger of :meth:`learn` was made for (verbose, folder, run name); None for another.
+        self._logger_key: tuple[int, str | None, str] | None = None
         self._custom_logger = False
         self._env_ready = False
         self._silent_callback = False
@@ -277,7 +279,7 @@ class EpisodicTrainer(TrainerPersistence):
 
     def set_logger(self, logger: Logger) -> None:
         """Use a custom SB3 ``Logger`` (kept across ``learn`` calls, as in SB3)."""
-        self._logger = logger
+        self._logger, self._logger_key = logger, None  # the caller's: never closed here
         self._custom_logger = True
 
     @property
@@ -315,7 +317,7 @@ class EpisodicTrainer(TrainerPersistence):
         counters, logger folder and the strategy's state carry on, so splitting a run gives the same
         result as one call.
         """
-        total_timesteps = check_int(integral(total_timesteps), "total_timesteps", 1, MAX_COUNT)
+        total_timesteps = check_int(integral(total_timesteps), "total_timesteps", 1)
         log_interval = check_int(log_interval, "log_interval", 0)
         if self.env is None:
             raise ValueError("this model has no env: pass one to load(path, env=...) or call set_env(env)")
@@ -367,10 +369,25 @@ class EpisodicTrainer(TrainerPersistence):
                 self.env.reset()
             self._env_ready = True
         if not self._custom_logger:
-            self._logger = sb3_utils.configure_logger(
-                self.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps
-            )
+            self._configure_logger(tb_log_name, reset_num_timesteps)
         return total_timesteps, self._init_callback(callback, progress_bar)
+
+    def _configure_logger(self, tb_log_name: str, reset_num_timesteps: bool) -> None:
+        """SB3's run folders: a new one (``<name>_<k+1>``) when the run restarts, else the latest one.
+
+        A continued run (``reset_num_timesteps=False``) keeps this model's logger, and so its one event
+        file, as long as the folder, the run name and the verbosity are the same: SB3 opens a new event
+        file per ``learn`` call, and 1,500 short calls left 1,500 files and 59 MB more RSS. A logger that
+        is replaced is closed (its event-file writer and thread with it)."""
+        key = (self.verbose, self.tensorboard_log, tb_log_name)
+        if not reset_num_timesteps and self._logger is not None and self._logger_key == key:
+            return
+        if self._logger is not None and self._logger_key is not None:
+            self._logger.close()
+        self._logger = sb3_utils.configure_logger(
+            self.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps
+        )
+        self._logger_key = key
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool) -> BaseCallback:
         """Normalise ``callback`` into one ``BaseCallback`` and add the built-in ones."""

@@ -14,8 +14,14 @@ import numpy as np
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.dreps import MAX_BACKTRACKS, split_nu_min
-from dreps_gym.limits import MAX_HALVINGS, MAX_RHO
-from dreps_gym.validation import check_count, check_fraction, check_non_negative, check_positive
+from dreps_gym.limits import MAX_HALVINGS, MAX_KL, MAX_POPULATION, MAX_RHO, TAU_RANGE
+from dreps_gym.validation import (
+    check_count,
+    check_fraction,
+    check_non_negative,
+    check_positive,
+    check_within,
+)
 from trainers.strategies.reps import REPS
 
 
@@ -66,10 +72,9 @@ class DREPS(REPS):
 
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
         params = super()._validate(params)
-        params["xi"] = check_non_negative(params["xi"], "xi")
-        params["chi"] = (
-            2.0 * params["epsilon"] if params["chi"] is None else check_non_negative(params["chi"], "chi")
-        )
+        params["xi"] = check_within(params["xi"], "xi", 0.0, MAX_KL)
+        chi = min(2.0 * params["epsilon"], MAX_KL) if params["chi"] is None else params["chi"]
+        params["chi"] = check_within(chi, "chi", 0.0, MAX_KL)
         if np.ndim(params["nu_min"]) != 0:
             raise ValueError(
                 "nu_min must be one number on a strategy (its clusters change every update, so per-cluster"
@@ -77,12 +82,12 @@ class DREPS(REPS):
             )
         params["nu_min"] = check_non_negative(params["nu_min"], "nu_min")
         for key in ("n_low", "n_high"):
-            params[key] = check_count(params[key], key)
+            params[key] = check_count(params[key], key, 0, MAX_POPULATION)
         params["max_backtracks"] = check_count(params["max_backtracks"], "max_backtracks", 0, MAX_HALVINGS)
-        params["n_clusters"] = check_count(params["n_clusters"], "n_clusters", 1)
+        params["n_clusters"] = check_count(params["n_clusters"], "n_clusters", 1, MAX_POPULATION)
         if params["rho"] is not None:
             params["rho"] = check_positive(params["rho"], "rho", MAX_RHO)
-        params["tau"] = check_positive(params["tau"], "tau")
+        params["tau"] = check_within(params["tau"], "tau", *TAU_RANGE)
         if params["selection"] not in ("two-means", "fixed"):
             raise ValueError(f"selection must be 'two-means' or 'fixed', got {params['selection']!r}")
         if params["low_shrinkage"] is not None:

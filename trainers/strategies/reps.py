@@ -20,7 +20,7 @@ from dreps_gym import Gaussian, reps_weights, update_policy
 from dreps_gym.adaptation import CENTRES, RATES, FitRule, advance_path, scale_within_bound
 from dreps_gym.dreps import KL_TOLERANCE
 from dreps_gym.gaussian import within_reach
-from dreps_gym.limits import MAX_POPULATION, MAX_REUSE
+from dreps_gym.limits import MAX_KL, MAX_POPULATION, MAX_REUSE
 from dreps_gym.numerics import logsumexp_rows, mean_of
 from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
 from trainers.strategies.base import StrategyState
@@ -110,7 +110,7 @@ class REPS(IpopRestarts):
 
     # ------------------------------------------------------------------ configuration
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
-        params["epsilon"] = check_positive(params["epsilon"], "epsilon")
+        params["epsilon"] = check_positive(params["epsilon"], "epsilon", MAX_KL)
         if params["n_reuse"] is not None:
             params["n_reuse"] = check_count(params["n_reuse"], "n_reuse", 0, MAX_REUSE)
         params["kl_tolerance"] = check_non_negative(params["kl_tolerance"], "kl_tolerance")
