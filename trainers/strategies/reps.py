@@ -295,6 +295,22 @@ class REPS(IpopRestarts):
         self._densities = {k: v[start:] for k, v in densities.items() if k in live}
 
     # ------------------------------------------------------------------ persistence
+    def _check_reach(self) -> None:
+        """The kept samples have a finite log-density under the policy and under every batch policy:
+        ``tell`` weights them by those densities, and a sample too far for float64 (a mean or a sample
+        moved to 1e308 in a file) would only be refused there, or saved as an infinite density."""
+        if not self._buffer_thetas.size:
+            return
+        policies = {"strategy.mean / strategy.cov": self.policy}
+        batches = enumerate(self._batch_policies.values())
+        policies.update({f"strategy.batch_means[{k}]": g for k, g in batches})
+        for field, policy in policies.items():
+            if not np.all(np.isfinite(policy.logpdf(self._buffer_thetas))):
+                raise ValueError(
+                    f"strategy.buffer_thetas: kept samples lie too far from the policy of {field} for "
+                    "float64 (their log-density under it is -inf)"
+                )
+
     def get_state(self) -> StrategyState:
         data, arrays = super().get_state()
         ids = sorted(self._batch_policies)
@@ -345,6 +361,7 @@ class REPS(IpopRestarts):
             int(i): Gaussian(m, c)
             for i, m, c in zip(data["batch_ids"], arrays["batch_means"], arrays["batch_covs"], strict=True)
         }
+        self._check_reach()
         self._densities = {}
         densities = arrays.get("buffer_log_densities")
         if densities is not None:
