@@ -14,14 +14,13 @@ import io
 import json
 import math
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from hostile_models import ENV, arrays_of, members_of, npz, zip_bytes
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from hostile_models import ENV, arrays_of, members_of, npz, zip_bytes
 
 from trainers import EpisodicTrainer
 
