@@ -46,6 +46,22 @@ _NOT_STATE = frozenset(
     }
 )  # fmt: skip
 _SCALARS = (bool, int, float, str, type(None))
+#: pycma's settings, derived from the options, the dimension and the population: a fresh instance built
+#: with the same options and population computes them, and a saved value must equal its (``damps = 0``
+#: divided by zero, ``sm.dimension = 1e308`` sliced by a float, ``cs = -1`` made the covariance NaN).
+_SETTINGS = frozenset(
+    {
+        "N_pheno", "sm.dimension", "sigma_vec.dim", "sigma0", "mean_shift_samples",
+        "adapt_sigma.cs", "adapt_sigma.damps", "adapt_sigma.max_delta_log_sigma", "adapt_sigma.dampdown_fac",
+        "adapt_sigma._popsize", "sm._lam", "sm._mueff", "sm.condition_limit", "sm.constant_trace",
+        "sm.lazy_update_gap", "_stoptolxstagnation.delta", "_stoptolxstagnation.time_delta_expo",
+        "_stoptolxstagnation.time_delta_frac", "_stoptolxstagnation.time_delta_offset",
+    }
+)  # fmt: skip
+#: pycma's learning rates of the current update (None until the first one): None or a number in [0, 1].
+_RATES = frozenset({"c1_dynamic", "cc_dynamic", "cmu_dynamic"})
+#: Injected solutions waiting for the next ``ask``: a saved state has none (pycma expects arrays there).
+_EMPTY = frozenset({"pop_injection_directions", "pop_injection_solutions"})
 #: List-like pycma objects whose items are state: the recombination weights (their negative part is
 #: finalised in the first ``tell``, so a fresh instance's differ in the last bits).
 _ITEM_STATE = ("sp.weights",)
@@ -396,6 +412,10 @@ class CMAES(Strategy):
         for attr in ("mean", "sigma", "pc"):
             if not np.all(np.isfinite(np.asarray(getattr(self._es, attr), dtype=float))):
                 raise ValueError(f"CMA-ES state: cma.{attr} holds NaN or inf")
+        scaling = self._es.sigma_vec.scaling
+        for attr, values in (("sm.D", getattr(self._es.sm, "D", None)), ("sigma_vec.scaling", scaling)):
+            if values is not None and not np.all(np.asarray(values, dtype=float) > 0.0):
+                raise ValueError(f"CMA-ES state: cma.{attr} must be positive (pycma samples with it)")
         try:
             restored = self._current_gaussian()
         except ValueError as err:
@@ -518,6 +538,7 @@ def _restore(es: Any, kinds: Any, values: Any, arrays: Mapping[str, np.ndarray])
         if current is not None and _classify(current) is None:
             raise ValueError(f"CMA-ES state: cma.{path} would replace pycma's {type(current).__name__}")
         value = _check_same_type(path, current, value)
+        _check_range(path, kind, current, value)
         if isinstance(current, np.ndarray) and isinstance(value, np.ndarray) and current.shape != value.shape:
             raise ValueError(f"CMA-ES state: cma.{path} has shape {value.shape}, pycma's has {current.shape}")
         setattr(owner, attr, value)
@@ -533,7 +554,7 @@ def _check_same_type(path: str, current: Any, value: Any) -> Any:
     take numbers (a float where pycma holds a float, so ``cs = 2**63`` is not a Python int reaching
     ``np.sqrt``); every integer is within ±2⁵³ and no number is NaN (see :func:`_check_plain`)."""
     if not isinstance(value, np.ndarray) and not _holds_arrays(value):
-        _check_plain(path, value, strings=isinstance(current, str) or _holds_strings(current))
+        _check_plain(path, value, strings=isinstance(current, (str, list, tuple)))
     if current is None or isinstance(current, np.ndarray):
         return value
     numbers = (int, float, np.integer, np.floating)
@@ -553,12 +574,33 @@ def _check_same_type(path: str, current: Any, value: Any) -> Any:
     return value
 
 
+def _check_range(path: str, kind: str, current: Any, value: Any) -> None:
+    """pycma's settings equal the fresh instance's, its rates lie in [0, 1], its counters (a
+    non-negative int in the fresh instance) are non-negative (ints when saved as plain JSON numbers,
+    as pycma keeps them; a saved numpy float is pycma's own later float), and no injection is pending."""
+    field = f"CMA-ES state: cma.{path}"
+    same = bool(np.array_equal(value, current)) or (_is_nan(value) and _is_nan(current))
+    if path in _SETTINGS and current is not None and not same:
+        raise ValueError(
+            f"{field}: {short_repr(value)}, but pycma computes {short_repr(current)} from the options"
+        )
+    if path in _RATES and value is not None and not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
+        raise ValueError(f"{field}: a learning rate, None or a number in [0, 1], got {short_repr(value)}")
+    if path in _EMPTY and value:
+        raise ValueError(f"{field}: pending injected solutions are not restored; must be empty")
+    counter = isinstance(current, int) and not isinstance(current, bool) and current >= 0
+    if not counter or not isinstance(value, (int, float, np.floating)) or isinstance(value, bool):
+        return
+    if (kind == "scalar" and not isinstance(value, int)) or not 0 <= value < math.inf:
+        raise ValueError(f"{field}: a count, an integer >= 0, got {short_repr(value)}")
+
+
+def _is_nan(value: Any) -> bool:
+    return isinstance(value, float) and math.isnan(value)
+
+
 def _holds_arrays(value: Any) -> bool:
     return isinstance(value, list) and any(isinstance(v, np.ndarray) for v in value)
-
-
-def _holds_strings(current: Any) -> bool:
-    return isinstance(current, (list, tuple)) and any(isinstance(v, str) for v in current)
 
 
 def _check_plain(path: str, value: Any, strings: bool) -> None:
@@ -566,8 +608,8 @@ def _check_plain(path: str, value: Any, strings: bool) -> None:
     a string only where ``strings``; lists of those, one level deep."""
     items = value if isinstance(value, (list, tuple)) else [value]
     for item in items:
-        if isinstance(item, (list, tuple)) and item is not value:
-            raise ValueError(f"CMA-ES state: cma.{path} must be a flat list")
+        if item is not value and (isinstance(item, (list, tuple)) or item is None):
+            raise ValueError(f"CMA-ES state: cma.{path} must be a flat list of numbers, bools or strings")
         if isinstance(item, str) and not strings:
             raise ValueError(f"CMA-ES state: cma.{path}: a string where pycma holds none, {short_repr(item)}")
         is_int = isinstance(item, (int, np.integer)) and not isinstance(item, (bool, np.bool_))

@@ -342,7 +342,13 @@ class REPS(IpopRestarts):
         # A state saved before ``variant`` existed was trained with the paper's algorithm, one saved
         # before ``step_size`` existed without step-size adaptation: resume each as it was trained.
         older = {"variant": "paper", "step_size": "none"}
+        built = self.params["restarts"]
         self.params = self._validate({**self.defaults, **older, **data["params"]})
+        if bool(self.params["restarts"]) != bool(built):  # the arrays saved depend on it
+            raise ValueError(
+                f"strategy.state.params.restarts: {self.params['restarts']}, but the strategy was built "
+                f"with restarts={built} (strategy.params)"
+            )
         path = np.asarray(arrays.get("step_size_path", np.zeros(self.dim)), dtype=np.float64)
         if path.shape != (self.dim,) or not np.all(np.isfinite(path)):
             raise ValueError(f"strategy state: step_size_path must be {self.dim} finite numbers")
