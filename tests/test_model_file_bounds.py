@@ -234,6 +234,9 @@ def test_save_replaces_the_file_atomically(tmp_path: Path, monkeypatch: pytest.M
     first = path.stat().st_ino
     model.learn(10, reset_num_timesteps=False).save(path)
     assert path.stat().st_ino != first  # a new file renamed over the old one
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask  # created as open() creates files, not 0o600
     before = path.read_bytes()
 
     def fails_halfway() -> str:  # data.json and arrays.npz are written by then

@@ -19,7 +19,7 @@ import contextlib
 import io
 import json
 import os
-import tempfile
+import secrets
 import zipfile
 import zlib
 from collections.abc import Callable, Iterator, Mapping
@@ -122,7 +122,9 @@ def _write_archive(handle: IO[bytes], text: str, npz: bytes, version_line: str) 
 def _replace_atomically(path: Path, write: Callable[[IO[bytes]], None]) -> None:
     """``write`` into a temporary file beside ``path``, fsync it, rename it over ``path``, fsync the folder;
     on any failure the temporary file is removed and ``path`` is untouched."""
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    temporary = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+    # created as open() creates files (0o666 less the umask), not mkstemp's 0o600: a model stays readable
+    descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:
         with os.fdopen(descriptor, "wb") as handle:
             write(handle)
