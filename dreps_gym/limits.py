@@ -35,6 +35,15 @@ MAX_ENVS = 1_024
 MAX_EPISODES = 10_000
 MAX_EPISODE_STEPS = 10_000_000
 MAX_BASIS = 1_000
+#: Rollout workers of one trainer or episodic wrapper (``rollout_workers``, the wrapper's
+#: ``num_workers``): each is a process with its own env (or a Ray actor), and a vector worker holds about
+#: 3.3 open files of this process (52 for 16 workers on Pendulum-v1), so 128 of them stay well within the
+#: usual limit of 1,024; 10**6 workers ended in "Too many open files" after starting thousands of
+#: processes. The batches of the measured runs (N <= 100) keep far fewer workers busy.
+MAX_WORKERS = 128
+#: Seconds one rollout (one θ: its ``n_episodes`` episodes) may take on a worker by default
+#: (``rollout_timeout``); a worker that takes longer is stopped, and its θ and env are named.
+DEFAULT_ROLLOUT_TIMEOUT = 600.0
 
 
 def grown(value: int, factor: float, times: int, limit: int) -> int:

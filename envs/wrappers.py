@@ -31,6 +31,12 @@ env (``gym.make_vec``) of ``num_workers`` copies of the underlying env, each wra
 :class:`RolloutWorker` that runs whole episodes locally: each round hands every worker a contiguous slice
 of rows (``set_attr`` + ``call``, about ``TARGET_ROUNDS`` rounds per batch), so the only traffic is θ in
 and the returns out, never one message per env step.
+
+A worker that dies, raises or returns a non-finite value ends the batch with an error naming the θ (row)
+it was running; the broken vector env is dropped and the next batch starts a fresh one. With ``"async"``
+a worker whose rollout of one θ takes longer than ``rollout_timeout`` seconds (default
+:data:`dreps_gym.limits.DEFAULT_ROLLOUT_TIMEOUT`, 600 s) is stopped the same way, the error naming the env
+and the θ. In-process and ``"sync"`` rollouts cannot be stopped from outside and have no timeout.
 """
 
 from __future__ import annotations
@@ -45,12 +51,20 @@ import numpy as np
 from gymnasium import spaces
 
 from dreps_gym.extras import install_line
-from dreps_gym.limits import MAX_BASIS, MAX_DIM, MAX_ENVS, MAX_EPISODE_STEPS, MAX_EPISODES
+from dreps_gym.limits import (
+    DEFAULT_ROLLOUT_TIMEOUT,
+    MAX_BASIS,
+    MAX_DIM,
+    MAX_EPISODE_STEPS,
+    MAX_EPISODES,
+    MAX_WORKERS,
+)
 from dreps_gym.registration import check_env_id
 from envs import checks
 from envs.episodic import BatchInfo, EpisodicEnv
 from envs.normalizer import RunningNormalizer, observation_statistics
 from envs.policies import Policy, default_horizon, make_policy
+from envs.progress import ProgressBoard, ProgressSlot
 
 VECTORIZATION_MODES = (None, "sync", "async")
 _SEED_HIGH = 2**31 - 1
@@ -129,14 +143,20 @@ class RolloutWorker(gym.Wrapper):
     policy: Policy | None = None
     max_steps: int = 0
     jobs: tuple[Job, ...] = ()
+    #: Where this worker records the job it runs (the vector env's workers; None on Ray actors).
+    progress: ProgressSlot | None = None
 
     def run_jobs(self) -> list[RolloutResult]:
         assert self.policy is not None or not self.jobs
         jobs, self.jobs = self.jobs, ()
-        return [
-            run_episodes(self.env, policy_controller(self.policy, theta, scale), seeds, self.max_steps)
-            for theta, seeds, scale in jobs
-        ]
+        out = []
+        for index, (theta, seeds, scale) in enumerate(jobs):
+            if self.progress is not None:
+                self.progress.start(index)
+            out.append(
+                run_episodes(self.env, policy_controller(self.policy, theta, scale), seeds, self.max_steps)
+            )
+        return out
 
 
 # ---------------------------------------------------------------------------------------------- the env
@@ -154,8 +174,10 @@ class EpisodicWrapper(EpisodicEnv):
     :param common_random_numbers: all rows of a batch share their episode seeds (see the module doc).
     :param normalize_observations: the ``linear`` policy normalises observations (ARS V2); False = raw.
     :param vectorization_mode: None (in-process), ``"sync"`` or ``"async"`` (``gym.make_vec``).
-    :param num_workers: sub-envs of the vector env.
+    :param num_workers: sub-envs of the vector env (at most :data:`dreps_gym.limits.MAX_WORKERS`, 128).
     :param progress_bar: show a tqdm bar over each batch's rollouts.
+    :param rollout_timeout: seconds one θ's rollout may take on an ``"async"`` worker (default 600 s);
+        a worker past it is stopped and the batch fails naming the env and the θ.
     """
 
     metadata: dict[str, Any] = {"render_modes": [], "render_fps": 1}
@@ -177,9 +199,11 @@ class EpisodicWrapper(EpisodicEnv):
         num_workers: int = 2,
         progress_bar: bool = False,
         render_mode: str | None = None,
+        rollout_timeout: float = DEFAULT_ROLLOUT_TIMEOUT,
     ) -> None:
         super().__init__(render_mode=render_mode)
         _check_options(n_episodes, param_bound, vectorization_mode, num_workers)
+        self.rollout_timeout = check_timeout(rollout_timeout)
         _check_sizes(n_basis, n_params)
         self.env_kwargs = dict(env_kwargs or {})
         self.inner = _make_inner(env, self.env_kwargs)
@@ -190,6 +214,7 @@ class EpisodicWrapper(EpisodicEnv):
         act_space = self.inner.action_space
         horizon = self.max_steps if policy in ("rbf", "dmp") else 2
         self.policy = make_policy(policy, obs_dim, act_space.low, act_space.high, horizon, n_basis, n_params)
+        _check_dimension(self.policy, obs_dim)
         self.action_space = spaces.Box(
             -param_bound, param_bound, shape=(self.policy.n_params,), dtype=np.float64
         )
@@ -202,6 +227,7 @@ class EpisodicWrapper(EpisodicEnv):
         self.vectorization_mode, self.num_workers = vectorization_mode, int(num_workers)
         self.progress_bar = bool(progress_bar)
         self._vector_env: gym.vector.VectorEnv | None = None
+        self._board: ProgressBoard | None = None
         #: Runs a batch's jobs elsewhere (e.g. on Ray actors) instead of the two paths here; the seeds,
         #: the frozen scale and the merge in row order stay in this env, so the numbers do not change.
         self.job_runner: Callable[[list[Job]], list[RolloutResult]] | None = None
@@ -280,34 +306,84 @@ class EpisodicWrapper(EpisodicEnv):
         for chunk in self._progress(rounds, len(rounds)):
             try:
                 vec.set_attr("jobs", [tuple(chunk[i * per_worker : (i + 1) * per_worker]) for i in range(k)])
-                for results in vec.call("run_jobs"):
+                for results in self._call_jobs(vec, len(out), per_worker):
                     out.extend(results)
             except (EOFError, BrokenPipeError, ConnectionResetError) as err:
                 raise self._worker_died(len(out), per_worker) from err
+            except BaseException:
+                self._drop_vector()  # an env that raised closed its worker's pipe: none of it is reusable
+                raise
         return out
+
+    def _call_jobs(self, vec: gym.vector.VectorEnv, first_row: int, per_worker: int) -> Any:
+        """``vec.call("run_jobs")``; on the async vector env, no θ may run longer than the timeout."""
+        pipes = getattr(vec, "parent_pipes", None)
+        if self._board is None or pipes is None:
+            return vec.call("run_jobs")
+        from multiprocessing.connection import wait
+
+        self._board.clear()
+        vec.call_async("run_jobs")
+        waiting = set(range(vec.num_envs))
+        while waiting:
+            left = {i: self.rollout_timeout - self._board.running_for(i) for i in waiting}
+            late = [i for i, seconds in left.items() if seconds <= 0]
+            if late:
+                raise self._worker_hung(late[0], first_row + late[0] * per_worker + self._board.job(late[0]))
+            ready = wait([pipes[i] for i in waiting], timeout=min(left.values()))
+            waiting = {i for i in waiting if pipes[i] not in ready}
+        return vec.call_wait()
+
+    def _worker_hung(self, worker: int, row: int) -> TimeoutError:
+        """The error for a worker past ``rollout_timeout``: the env, the worker and the θ; all workers are
+        stopped (the next batch starts a fresh vector env)."""
+        self._drop_vector()
+        return TimeoutError(
+            f"{self._env_name()}: rollout worker {worker} ran θ #{row} for more than "
+            f"{self.rollout_timeout:g} s (rollout_timeout) and was stopped"
+        )
 
     def _worker_died(self, first_row: int, per_worker: int) -> RuntimeError:
         """The error for a vector-env worker that died mid-round (an ``os._exit`` or a crash in the env):
-        which worker, its exit code and the first θ (row of the batch) it was given. The broken vector
+        which worker, its exit code and the θ (row of the batch) it was running. The broken vector
         env is dropped; the next batch starts a fresh one."""
-        vec, self._vector_env = self._vector_env, None
-        processes = list(getattr(vec, "processes", []))
+        processes = list(getattr(self._vector_env, "processes", []))
         deadline = time.monotonic() + 5.0
         while not any(p.exitcode is not None for p in processes) and time.monotonic() < deadline:
             time.sleep(0.01)  # the pipe closes as the worker exits; its exit code follows at once
         dead = next((i for i, p in enumerate(processes) if p.exitcode is not None), None)
-        for process in processes:  # its close() would wait for the dead worker's answer: end them here
+        code = processes[dead].exitcode if dead is not None else None
+        job = self._board.job(dead) if dead is not None and self._board is not None else 0
+        self._drop_vector()
+        if dead is None:
+            return RuntimeError("a rollout worker stopped answering while evaluating this batch")
+        row = first_row + dead * per_worker + job
+        return RuntimeError(
+            f"{self._env_name()}: rollout worker {dead} died (exit code {code}) while evaluating θ #{row}"
+        )
+
+    def _env_name(self) -> str:
+        return self.inner_spec.id if self.inner_spec is not None else type(self.inner.unwrapped).__name__
+
+    def _drop_vector(self) -> None:
+        """End the vector env's workers at once and forget it (its ``close()`` would wait for the answer
+        of a dead or hung worker); the next batch makes a fresh one."""
+        vec, self._vector_env = self._vector_env, None
+        for process in getattr(vec, "processes", []):
             if process.is_alive():
                 process.terminate()
             process.join(timeout=5)
+            if process.is_alive():  # an env that ignores SIGTERM
+                process.kill()
+                process.join(timeout=5)
         for pipe in getattr(vec, "parent_pipes", []):
-            pipe.close()
+            if pipe is not None:
+                pipe.close()
         if vec is not None:
             vec.closed = True
-        if dead is None:
-            return RuntimeError("a rollout worker stopped answering while evaluating this batch")
-        code, row = processes[dead].exitcode, first_row + dead * per_worker
-        return RuntimeError(f"rollout worker {dead} died (exit code {code}) while evaluating θ #{row}")
+        if self._board is not None:
+            self._board.close()
+            self._board = None
 
     def _vector(self) -> gym.vector.VectorEnv:
         if self._vector_env is None:
@@ -323,6 +399,9 @@ class EpisodicWrapper(EpisodicEnv):
             )
             self._vector_env.set_attr("policy", [self.policy] * self.num_workers)
             self._vector_env.set_attr("max_steps", [self.max_steps] * self.num_workers)
+            if self.vectorization_mode == "async":
+                self._board = ProgressBoard(self.num_workers)
+                self._vector_env.set_attr("progress", [self._board.slot(i) for i in range(self.num_workers)])
         return self._vector_env
 
     def _progress(self, items: list[Any], total: int) -> Any:
@@ -338,6 +417,9 @@ class EpisodicWrapper(EpisodicEnv):
         if self._vector_env is not None:
             self._vector_env.close()
             self._vector_env = None
+        if self._board is not None:
+            self._board.close()
+            self._board = None
         self.inner.close()
         super().close()
 
@@ -406,7 +488,22 @@ def _check_options(n_episodes: int, param_bound: float, mode: str | None, num_wo
         raise ValueError(f"param_bound must be a finite positive number, got {param_bound!r}")
     if mode not in VECTORIZATION_MODES:
         raise ValueError(f"vectorization_mode must be one of {VECTORIZATION_MODES}, got {mode!r}")
-    checks.integer("num_workers", num_workers, 1, MAX_ENVS)
+    checks.integer("num_workers", num_workers, 1, MAX_WORKERS)
+
+
+def check_timeout(seconds: float) -> float:
+    """A rollout timeout: a positive, finite number of seconds."""
+    return checks.real("rollout_timeout", seconds, 0.0, strict_low=True)
+
+
+def _check_dimension(policy: Policy, obs_dim: int) -> None:
+    """D within :data:`dreps_gym.limits.MAX_DIM` before anything of size D² exists (the trainer's
+    covariance): 100,000 observations give a linear policy D = 100,001, a 74.5 GiB covariance."""
+    if policy.n_params > MAX_DIM:
+        raise ValueError(
+            f"the policy has D = {policy.n_params:,} parameters ({obs_dim:,} observations); at most "
+            f"{MAX_DIM:,} are supported"
+        )
 
 
 def _check_sizes(n_basis: int, n_params: int | None) -> None:

@@ -3,9 +3,11 @@ close, K equal optima in D dimensions, motion frames, reward thresholds of the s
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -408,6 +410,106 @@ def test_a_dead_vector_env_worker_is_named_with_its_exit_code_and_theta() -> Non
         assert np.all(env.evaluate_batch(np.zeros((4, env.param_dim)))[0] == 0.0)  # a fresh vector env
     finally:
         env.close()
+
+
+class _FaultyEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Its action picks the fault: >= 1 exits the process (code 3), in [0.5, 1) sleeps for ever, <= -1
+    raises, in (-1, -0.5] returns a NaN reward; anything else is an ordinary zero-reward step."""
+
+    observation_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+    action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return np.zeros(1), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        a = float(action[0])
+        if a >= 1.0:
+            os._exit(3)
+        if a >= 0.5:
+            while True:
+                time.sleep(60)
+        if a <= -1.0:
+            raise RuntimeError("the env broke")
+        return np.zeros(1), (math.nan if a <= -0.5 else 0.0), False, False, {}
+
+
+def _faulty_wrapper(**kwargs: object):
+    from envs.wrappers import EpisodicWrapper
+
+    if "test/Faulty-v0" not in gym.registry:
+        gym.register(id="test/Faulty-v0", entry_point=_FaultyEnv, max_episode_steps=5)
+    options = {"policy": "rbf", "n_basis": 2, "vectorization_mode": "async", "num_workers": 2, **kwargs}
+    env = EpisodicWrapper("test/Faulty-v0", **options)
+    env.reset(seed=0)
+    return env
+
+
+def test_a_dead_worker_is_named_with_the_theta_it_was_running_not_its_first() -> None:
+    """Worker 1 takes rows 2 and 3; it dies on row 3. The message used to name row 2, its share's first."""
+    env = _faulty_wrapper()
+    try:
+        thetas = np.zeros((4, env.param_dim))
+        thetas[3] = 100.0
+        with pytest.raises(
+            RuntimeError, match=r"test/Faulty-v0: rollout worker 1 died \(exit code 3\) .* θ #3$"
+        ):
+            env.evaluate_batch(thetas)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize(("value", "error"), [(-100.0, "the env broke"), (-0.7, "non-finite return")])
+def test_after_an_env_error_in_a_worker_the_next_batch_gets_fresh_workers(value: float, error: str) -> None:
+    """An env that raised (or returned NaN) in a worker left the vector env with a closed pipe: every
+    later batch failed with "'NoneType' object has no attribute 'send'"."""
+    env = _faulty_wrapper()
+    try:
+        thetas = np.zeros((4, env.param_dim))
+        thetas[1] = value
+        with pytest.raises(RuntimeError, match=error):
+            env.evaluate_batch(thetas)
+        for _ in range(2):
+            assert np.all(env.evaluate_batch(np.zeros((4, env.param_dim)))[0] == 0.0)
+    finally:
+        env.close()
+
+
+def test_a_hanging_worker_times_out_naming_the_env_and_theta_and_is_stopped() -> None:
+    """An env whose step never returns blocked ``AsyncVectorEnv.call`` for ever."""
+    env = _faulty_wrapper(rollout_timeout=2.0)
+    try:
+        thetas = np.zeros((4, env.param_dim))
+        thetas[3] = 0.7
+        processes = list(env._vector().processes)
+        started = time.monotonic()
+        with pytest.raises(
+            TimeoutError,
+            match=r"test/Faulty-v0: rollout worker 1 ran θ #3 for more than 2 s \(rollout_timeout\)",
+        ):
+            env.evaluate_batch(thetas)
+        assert time.monotonic() - started < 10
+        assert not any(p.is_alive() for p in processes)
+        assert np.all(env.evaluate_batch(np.zeros((4, env.param_dim)))[0] == 0.0)
+    finally:
+        env.close()
+
+
+def test_worker_count_timeout_and_dimension_are_bounded() -> None:
+    """10**6 workers ended in "Too many open files"; 100,000 observations gave D = 100,001 and a trainer
+    that died allocating a 74.5 GiB covariance."""
+    from envs.wrappers import EpisodicWrapper
+
+    with pytest.raises(ValueError, match=r"num_workers must be an integer in \[1, 128\]"):
+        EpisodicWrapper("Pendulum-v1", vectorization_mode="async", num_workers=129)
+    for bad in (0, -1.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match="rollout_timeout"):
+            EpisodicWrapper("Pendulum-v1", rollout_timeout=bad)
+    wide = _HugeObservationEnv(1.0)
+    wide.observation_space = spaces.Box(-np.inf, np.inf, shape=(100_000,), dtype=np.float64)
+    with pytest.raises(ValueError, match=r"D = 100,001 parameters \(100,000 observations\); at most 10,000"):
+        EpisodicWrapper(wide, max_episode_steps=5)
 
 
 # ---------------------------------------------------------------------------------------------- make / close
