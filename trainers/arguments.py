@@ -104,6 +104,7 @@ def accepted_params(cls: type) -> set[str] | None:
 TRAINER_KEYWORDS = (
     "env", "strategy", "n_rollouts", "init_mean", "init_std", "tensorboard_log", "seed", "verbose",
     "n_envs", "env_kwargs", "log_policy_mean", "image_interval", "rollout_backend", "rollout_workers",
+    "rollout_timeout",
 )  # fmt: skip
 
 

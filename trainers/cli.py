@@ -286,6 +286,9 @@ def _interrupts_exit_130() -> Iterator[None]:
 
     def again(signum: int, frame: Any) -> None:
         print("dreps-gym: interrupted again; exiting now", file=sys.stderr, flush=True)
+        remote = sys.modules.get("trainers.remote")  # a Ray it started would outlive os._exit
+        if remote is not None:
+            remote.kill_own_ray()
         os._exit(130)
 
     if threading.current_thread() is not threading.main_thread():

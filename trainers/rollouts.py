@@ -18,6 +18,12 @@ Where the rollouts of a batch run is the trainer's ``rollout_backend`` (:data:`R
   (``vectorization_mode="async"``), else a ``SubprocVecEnv`` of ``K`` copies of the env id;
 * ``"ray"``: ``K`` Ray actors, on this machine or a cluster (:mod:`trainers.remote`).
 
+``K`` is at most :data:`dreps_gym.limits.MAX_WORKERS` (128). On the ``vector`` and ``ray`` backends a
+worker whose rollout of one θ takes longer than the trainer's ``rollout_timeout`` (default
+:data:`dreps_gym.limits.DEFAULT_ROLLOUT_TIMEOUT`, 600 s; a chunk of m θ gets m times that) is stopped
+and the error names the env and the θ; a Ray actor is replaced and its chunk run once more first, as for
+a dead one. The ``local`` backend runs in this process and cannot be stopped from outside.
+
 A seed gives the same numbers on every backend: the wrapper draws the episode seeds and freezes the
 observation normalisation before the batch leaves, and merges the states back in row order.
 """
@@ -33,6 +39,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
+from dreps_gym.limits import DEFAULT_ROLLOUT_TIMEOUT, MAX_WORKERS
 from dreps_gym.registration import check_env_id
 from envs.wrappers import EpisodicWrapper
 from trainers.remote import RayBatchEvaluator, RayJobRunner, merge_batches
@@ -82,8 +89,12 @@ def check_rollout_backend(backend: Any, workers: Any, n_envs: int) -> tuple[str,
         raise ValueError(f"rollout_backend must be one of {', '.join(ROLLOUT_BACKENDS)}, got {backend!r}")
     if workers is None:
         workers = DEFAULT_ROLLOUT_WORKERS
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ValueError(f"rollout_workers must be an integer >= 1, got {workers!r}")
+    if (
+        isinstance(workers, bool)
+        or not isinstance(workers, (int, np.integer))
+        or not 1 <= workers <= MAX_WORKERS
+    ):
+        raise ValueError(f"rollout_workers must be an integer >= 1 (at most {MAX_WORKERS}), got {workers!r}")
     if backend != "local" and n_envs > 1:
         raise ValueError(f"n_envs={n_envs} and rollout_backend={backend!r} both spread rollouts: use one")
     return str(backend), int(workers)
@@ -159,8 +170,8 @@ class SubprocBatchEvaluator(RolloutEvaluator):
     with a different chunk for each worker.
     """
 
-    def __init__(self, venv: SubprocVecEnv) -> None:
-        self.venv = venv
+    def __init__(self, venv: SubprocVecEnv, timeout: float, env_id: str | None = None) -> None:
+        self.venv, self.timeout, self.env_id = venv, timeout, env_id
 
     def evaluate(self, thetas: np.ndarray, with_infos: bool) -> tuple[np.ndarray, Infos]:
         chunks = np.array_split(thetas, self.venv.num_envs)
@@ -170,13 +181,28 @@ class SubprocBatchEvaluator(RolloutEvaluator):
         for remote, chunk in jobs:
             remote.send(("env_method", ("evaluate_batch", (chunk,), {})))
         try:
-            results = [remote.recv() for remote, _ in jobs]
+            results = [
+                self._receive(worker, remote, len(chunk)) for worker, (remote, chunk) in enumerate(jobs)
+            ]
         except (EOFError, ConnectionError) as err:
             raise RuntimeError(
                 "a SubprocVecEnv worker died in evaluate_batch (its traceback is above)"
             ) from err
         rewards, info = merge_batches(results)
         return rewards, split_info(info, len(thetas)) if with_infos else []
+
+    def _receive(self, worker: int, remote: Any, rows: int) -> Any:
+        """Worker ``worker``'s answer, if it comes within ``rows`` rollout timeouts; else all the workers
+        are stopped (the ``SubprocVecEnv`` cannot go on without one) and the error names the env."""
+        if not remote.poll(self.timeout * rows):
+            for process in self.venv.processes:
+                process.terminate()
+            self.venv.closed = True
+            raise TimeoutError(
+                f"{self.env_id}: sub-process worker {worker} did not evaluate its {rows} θ within "
+                f"{self.timeout:g} s each (rollout_timeout) and was stopped, with the other workers"
+            )
+        return remote.recv()
 
 
 class VecEnvEvaluator(RolloutEvaluator):
@@ -223,32 +249,35 @@ def make_evaluator(
     backend: str = "local",
     workers: int = 1,
     seed: int | None = None,
+    timeout: float = DEFAULT_ROLLOUT_TIMEOUT,
+    env_id: str | None = None,
 ) -> RolloutEvaluator:
     """The path for this env and backend: its batched path in-process, in the workers (sub-processes,
-    the wrapper's vector env or Ray actors), or plain stepping."""
+    the wrapper's vector env or Ray actors, each with the rollout ``timeout``), or plain stepping."""
     wrapper = batch_env.unwrapped if batch_env is not None else None
     if backend == "vector" and isinstance(wrapper, EpisodicWrapper):
         wrapper.vectorization_mode, wrapper.num_workers = "async", workers
+        wrapper.rollout_timeout = timeout
     elif backend == "vector" and not workers_have_batch(venv):
         raise ValueError('rollout_backend="vector" needs an env id or an episodic wrapper env')
     if backend == "ray":
         if batch_env is None:
             raise ValueError('rollout_backend="ray" needs an env with a batched path (an id or a gym.Env)')
         if isinstance(wrapper, EpisodicWrapper):
-            wrapper.job_runner = RayJobRunner(wrapper, workers, seed)
+            wrapper.job_runner = RayJobRunner(wrapper, workers, seed, timeout)
             wrapper.attach(wrapper.job_runner)  # the actors end with the env (env.close())
         else:
             spec = batch_env.spec
             if spec is None:
                 raise ValueError('rollout_backend="ray" needs an env made by gym.make (its id and kwargs)')
-            remote = RayBatchEvaluator(importable_id(spec.id), spec.kwargs, workers, seed)
+            remote = RayBatchEvaluator(spec, workers, seed, timeout)
             wrapper.attach(remote)
             return RayEvaluator(remote)
     if batch_env is not None:
         return BatchEnvEvaluator(batch_env)
     if workers_have_batch(venv):
         assert isinstance(venv, SubprocVecEnv)
-        return SubprocBatchEvaluator(venv)
+        return SubprocBatchEvaluator(venv, timeout, env_id)
     return VecEnvEvaluator(venv)
 
 

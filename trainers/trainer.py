@@ -56,7 +56,8 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 import dreps_gym
-from dreps_gym.limits import MAX_ENVS, MAX_POPULATION
+from dreps_gym.limits import DEFAULT_ROLLOUT_TIMEOUT, MAX_ENVS, MAX_POPULATION
+from envs.wrappers import check_timeout
 from trainers.arguments import (
     build_strategy,
     check_init_mean,
@@ -134,7 +135,12 @@ class EpisodicTrainer(TrainerPersistence):
     :param rollout_backend: where a batch's rollouts run: ``"local"`` (this process), ``"vector"``
         (``rollout_workers`` processes) or ``"ray"`` (``rollout_workers`` Ray actors, on a cluster after
         ``ray.init(address=...)``); the numbers are the same on each (:mod:`trainers.rollouts`).
-    :param rollout_workers: workers of the ``vector`` and ``ray`` backends (default 2).
+    :param rollout_workers: workers of the ``vector`` and ``ray`` backends (default 2, at most 128:
+        :data:`dreps_gym.limits.MAX_WORKERS`).
+    :param rollout_timeout: seconds one θ's rollout may take on a ``vector`` or ``ray`` worker (default
+        600 s, :data:`dreps_gym.limits.DEFAULT_ROLLOUT_TIMEOUT`); a worker past it is stopped and the
+        error names the env and the θ (a Ray actor is replaced and its chunk run once more first). Not
+        saved in model files: ``load(path, env, rollout_timeout=...)`` sets it.
     :param strategy_params: passed to the strategy (``epsilon``, ``n_reuse``, ...).
     """
 
@@ -158,6 +164,7 @@ class EpisodicTrainer(TrainerPersistence):
         image_interval: int = 10,
         rollout_backend: str = "local",
         rollout_workers: int | None = None,
+        rollout_timeout: float = DEFAULT_ROLLOUT_TIMEOUT,
         **strategy_params: Any,
     ) -> None:
         reject_sb3_policy_form(type(self).__name__, env)
@@ -174,6 +181,7 @@ class EpisodicTrainer(TrainerPersistence):
         self.rollout_backend, self.rollout_workers = check_rollout_backend(
             rollout_backend, rollout_workers, self.n_envs
         )
+        self.rollout_timeout = check_timeout(rollout_timeout)
         self.env: VecEnv | None = None
         #: The Gymnasium id of the env (saved in model files; ``None`` for an env object without a spec).
         self.env_id: str | None = None
@@ -239,7 +247,9 @@ class EpisodicTrainer(TrainerPersistence):
         space = venv.action_space
         self.env, self._batch_env, self.n_envs = venv, batch_env, n_envs
         self.env_id = env_id_of(env, venv)
-        self._rollouts = make_evaluator(venv, batch_env, backend, workers, self.seed)
+        self._rollouts = make_evaluator(
+            venv, batch_env, backend, workers, self.seed, self.rollout_timeout, self.env_id
+        )
         self.action_space, self.observation_space = space, venv.observation_space
         self._env_ready = False
         if self.seed is not None:
