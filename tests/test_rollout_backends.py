@@ -150,3 +150,131 @@ def test_an_actor_that_cannot_start_is_a_clear_error(ray_cluster, monkeypatch) -
             _actors(1)
     finally:
         holders.close()
+
+
+def _driver_only_env() -> type:
+    """An env class that exists only in this process (defined in a function, so no actor can import
+    it; Ray ships it by value): a step at action >= 0.5 never returns, any other step rewards 0."""
+    import time
+
+    import gymnasium as gym
+    from gymnasium import spaces
+
+    class Sleepy(gym.Env):
+        observation_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+        action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            return np.zeros(1), {}
+
+        def step(self, action):
+            while float(action[0]) >= 0.5:
+                time.sleep(60)
+            return np.zeros(1), 0.0, False, False, {}
+
+    return Sleepy
+
+
+def test_a_driver_only_id_runs_on_the_actors_and_a_hung_one_times_out_twice(ray_cluster) -> None:
+    """The id is registered in this process only (it failed in the actors with a bare ActorDiedError);
+    a θ whose episode never ends blocked ``ray.wait`` for ever. Now the actor is killed and replaced,
+    the chunk run once more, and the second time out names the env and the θ."""
+    import gymnasium as gym
+
+    from envs.wrappers import EpisodicWrapper
+    from trainers.remote import RayJobRunner
+
+    gym.register(id="test/RaySleepy-v0", entry_point=_driver_only_env(), max_episode_steps=5)
+    env = EpisodicWrapper("test/RaySleepy-v0", policy="rbf", n_basis=2)
+    env.job_runner = RayJobRunner(env, 1, seed=0, timeout=2.0)
+    env.attach(env.job_runner)
+    try:
+        env.reset(seed=0)
+        thetas = np.zeros((4, env.param_dim))
+        assert np.all(env.evaluate_batch(thetas)[0] == 0.0)
+        thetas[1] = 0.7
+        with pytest.raises(
+            TimeoutError,
+            match=r"test/RaySleepy-v0: a Ray rollout worker ran θ #1 \(chunk 1 of 4\) for more than 2 s per "
+            r"θ \(rollout_timeout\), twice",
+        ):
+            env.evaluate_batch(thetas)
+    finally:
+        env.close()
+        gym.registry.pop("test/RaySleepy-v0")
+
+
+def test_an_entry_point_the_actors_cannot_import_is_one_clear_error(
+    ray_cluster, tmp_path, monkeypatch
+) -> None:
+    import gymnasium as gym
+
+    from trainers.remote import RayActors
+
+    (tmp_path / "driver_path_only.py").write_text(
+        "from envs.multimodal import MultimodalEnv\n\nclass Env(MultimodalEnv):\n    pass\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))  # on this process's path, not on the actors'
+    import driver_path_only
+
+    gym.register(id="test/DriverPathOnly-v0", entry_point=driver_path_only.Env)
+    try:
+        with pytest.raises(
+            RuntimeError,
+            match=r"could not make test/DriverPathOnly-v0: ModuleNotFoundError: No module named "
+            "'driver_path_only'",
+        ):
+            RayActors(1, gym.spec("test/DriverPathOnly-v0"), {}, seed=0)
+    finally:
+        gym.registry.pop("test/DriverPathOnly-v0")
+
+
+OWN_RAY = """
+import time
+
+import ray
+import psutil  # Ray's own copy, importable once ray is
+
+from trainers import remote
+
+
+def alive(processes):
+    count = 0
+    for process in processes:
+        try:
+            count += process.is_running() and process.status() != psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            pass
+    return count
+
+
+actors = remote.RayActors(1, "dreps_gym/Multimodal2D-v0", {}, seed=0)
+tree = list(remote._OWN_RAY["tree"].values())
+actors.close()
+time.sleep(5)
+print("closed", ray.is_initialized(), len(tree) >= 4, alive(tree))
+actors = remote.RayActors(1, "dreps_gym/Multimodal2D-v0", {}, seed=0)
+remote._remember_ray_processes()
+tree = list(remote._OWN_RAY["tree"].values())
+remote.kill_own_ray()  # what a second Ctrl-C does before os._exit
+time.sleep(5)
+print("killed", len(tree) >= 4, alive(tree))
+"""
+
+
+def test_a_ray_started_here_is_shut_down_with_its_last_user_or_killed_whole() -> None:
+    """After a Ctrl-C, two Ray agents were still alive 30 s later: nothing shut down the Ray that
+    ``RayActors`` had started, and a second Ctrl-C (``os._exit``) orphaned the raylet's agents."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {key: value for key, value in os.environ.items() if key != "RAY_ADDRESS"}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
+    done = subprocess.run(
+        [sys.executable, "-c", OWN_RAY], capture_output=True, text=True, timeout=300, env=env
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.splitlines()[:2] == ["closed False True 0", "killed True 0"], done.stdout
