@@ -35,8 +35,9 @@ def test_the_table_covers_the_promised_envs_and_every_row_builds_a_config() -> N
                 "id": "dreps_gym/Episodic-v0",
                 "kwargs": {"env_id": env_id, **_wrapper_part(table[env_id])},
             }
-            assert config["total_timesteps"] == table[env_id]["episodes"]
-            assert config["n_rollouts"] * config["updates"] >= config["total_timesteps"]
+            assert config["requested_episodes"] == table[env_id]["episodes"]
+            assert config["n_rollouts"] * config["updates"] >= config["requested_episodes"]
+            assert config["total_timesteps"] == config["n_rollouts"] * config["updates"]  # whole updates
 
 
 def _wrapper_part(row: dict) -> dict:
@@ -52,7 +53,7 @@ def test_params_override_the_row_and_land_where_they_belong() -> None:
     assert config["init_std"] == 0.25 and config["n_rollouts"] == 12
     assert config["env"]["kwargs"]["policy"] == "rbf"
     assert config["strategies"] == {"dreps": {"n_reuse": 7, "epsilon": 0.3}}
-    assert config["total_timesteps"] == 50 and config["updates"] == math.ceil(50 / 12)
+    assert config["updates"] == math.ceil(50 / 12) and config["total_timesteps"] == 12 * config["updates"]
 
 
 def test_bad_requests_name_what_is_wrong() -> None:
@@ -119,3 +120,59 @@ def test_train_refuses_mixed_forms(capsys) -> None:
     assert main(["train", "--env", "Pendulum-v1", "--strategy", "reps", "--strategy", "dreps"]) == 2
     err = capsys.readouterr().err
     assert "not both" in err and "--episodes: only with --env" in err and "one --strategy" in err
+
+
+def test_the_budget_is_rounded_up_to_whole_updates_and_the_rounding_is_said() -> None:
+    """``--episodes 3`` ran 10 episodes (and 5 with N = 300 ran 300) without a word."""
+    from trainers.experiments.zoo import describe
+
+    config, source = zoo_config("Pendulum-v1", "dreps", episodes=3)
+    assert (config["updates"], config["total_timesteps"]) == (1, 10)
+    assert describe(config, "dreps", source).splitlines()[1] == (
+        "budget: 3 episodes rounded up to 1 whole update of N = 10 (10)"
+    )
+    config, source = zoo_config("Pendulum-v1", "dreps", episodes=5, params={"n_rollouts": 300})
+    assert config["total_timesteps"] == 300 and "budget: 5 episodes rounded up" in describe(
+        config, "dreps", source
+    )
+    config, source = zoo_config("Pendulum-v1", "dreps", episodes=30)
+    assert config["total_timesteps"] == 30 and len(describe(config, "dreps", source).splitlines()) == 1
+
+
+def test_n_rollouts_zero_is_one_line_and_exit_2(capsys) -> None:
+    """It was a ZeroDivisionError traceback, exit 1."""
+    assert main(["train", "--env", "Pendulum-v1", "--params", "n_rollouts:0"]) == 2
+    err = capsys.readouterr().err
+    assert err == "dreps-gym: error: n_rollouts: must be an integer in [1, 100,000], got 0\n"
+
+
+def test_max_episode_steps_reaches_the_wrapper_and_is_bounded() -> None:
+    """``--params max_episode_steps:N`` went to ``gym.make`` as the one-step episodic env's own limit: the
+    episodes never saw it, and 10**12 passed the 10**7 bound."""
+    import gymnasium as gym
+
+    config, _ = zoo_config("Pendulum-v1", "dreps", params={"max_episode_steps": 50})
+    env = gym.make(config["env"]["id"], **config["env"]["kwargs"])
+    try:
+        assert env.unwrapped.max_steps == 50
+        env.reset(seed=0)
+        _, info = env.unwrapped.evaluate_batch(env.unwrapped.action_space.sample()[None])
+        assert info["env_steps"].tolist() == [50]
+    finally:
+        env.close()
+    with pytest.raises(ConfigError, match=r"max_episode_steps: must be an integer in \[2, 10,000,000\]"):
+        zoo_config("Pendulum-v1", "dreps", params={"max_episode_steps": 10**12})
+
+
+def test_an_env_without_a_time_limit_trains_with_the_flag_its_error_recommends() -> None:
+    import gymnasium as gym
+
+    if "test/NoTimeLimit-v0" not in gym.registry:
+        gym.register(id="test/NoTimeLimit-v0", entry_point="gymnasium.envs.classic_control:PendulumEnv")
+    with pytest.raises(ValueError, match="no time limit; set one with --params max_episode_steps:N"):
+        zoo_config("test/NoTimeLimit-v0", "dreps")
+    config, source = zoo_config("test/NoTimeLimit-v0", "dreps", params={"max_episode_steps": 30})
+    assert source == "fallback rule"
+    env = gym.make(config["env"]["id"], **config["env"]["kwargs"])
+    assert env.unwrapped.max_steps == 30
+    env.close()

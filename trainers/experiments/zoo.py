@@ -17,6 +17,12 @@ An id that is not in the table gets :func:`fallback_row`, a rule that reads the 
   observations (the normaliser has no statistics yet), and a large raw scale would saturate every
   action of it;
 * a budget of 100 updates and the spec's ``reward_threshold``.
+
+The budget is a number of training episodes, run as whole updates of N θ: it is rounded up to a multiple
+of N (at least one update), and :func:`describe` says so when it was. ``max_episode_steps`` becomes the
+underlying env's time limit (``env_kwargs`` of the wrapper), which the wrapper then takes as its cap:
+given to ``gym.make("dreps_gym/Episodic-v0", ...)`` itself, Gymnasium would take it as the time limit
+of the one-step episodic env and the episodes would never see it.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from dreps_gym.limits import MAX_EPISODE_STEPS, MAX_POPULATION
 from trainers.experiments.config import ConfigError, validate_config
 
 #: The checked-in table (``--hyperparams`` reads another).
@@ -101,7 +108,11 @@ def zoo_config(
     """
     check_step_env(env_id)
     table = load_table(table_path)
-    row, source = (table[env_id], "table") if env_id in table else (fallback_row(env_id), "fallback rule")
+    limit = _time_limit((params or {}).get("max_episode_steps"))
+    if env_id in table:
+        row, source = table[env_id], "table"
+    else:
+        row, source = fallback_row(env_id, time_limit=limit), "fallback rule"
     merged = {k: v for k, v in row.items() if k not in SECTIONS}
     merged.update(dict(row.get(strategy) or {}))
     merged.update(dict(params or {}))
@@ -110,20 +121,40 @@ def zoo_config(
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
         raise ValueError(f"episodes: must be a positive integer, got {budget!r}")
     wrapper = {k: merged.pop(k) for k in WRAPPER_KEYS if k in merged}
+    if "max_episode_steps" in wrapper:  # the underlying env's time limit, which the wrapper then reads
+        wrapper["env_kwargs"] = {"max_episode_steps": _time_limit(wrapper.pop("max_episode_steps"))}
     n_rollouts = merged.pop("n_rollouts", 10)
+    if (
+        isinstance(n_rollouts, bool)
+        or not isinstance(n_rollouts, int)
+        or not 1 <= n_rollouts <= MAX_POPULATION
+    ):
+        raise ConfigError(f"n_rollouts: must be an integer in [1, {MAX_POPULATION:,}], got {n_rollouts!r}")
     raw = {
         "name": re.sub(r"[^A-Za-z0-9_.-]", "_", env_id),
         "description": f"{env_id} from the {source}",
         "env": {"id": "dreps_gym/Episodic-v0", "kwargs": {"env_id": env_id, **wrapper}},
         "n_rollouts": n_rollouts,
-        "updates": max(1, math.ceil(budget / n_rollouts)) if isinstance(n_rollouts, int) else 1,
+        "updates": math.ceil(budget / n_rollouts),
         "init_std": merged.pop("init_std", 1.0),
         "threshold": merged.pop("threshold", None),
         "strategies": {strategy: merged},
     }
     config = validate_config(raw)
-    config["total_timesteps"] = budget
+    config["requested_episodes"] = budget
     return config, source
+
+
+def _time_limit(value: Any) -> int | None:
+    """``max_episode_steps`` of ``--params`` or a row: None, or an integer in [2, 10⁷] (the wrapper's
+    bound on an env's time limit, checked here before any env is made with it)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or not 2 <= value <= MAX_EPISODE_STEPS:
+        raise ConfigError(
+            f"max_episode_steps: must be an integer in [2, {MAX_EPISODE_STEPS:,}], got {value!r}"
+        )
+    return value
 
 
 def check_step_env(env_id: str) -> None:
@@ -144,8 +175,9 @@ def check_step_env(env_id: str) -> None:
         )
 
 
-def fallback_row(env_id: str, seed: int = 0) -> dict[str, Any]:
-    """Defaults for an env the table lacks, from its action bounds and observation scale (module doc)."""
+def fallback_row(env_id: str, seed: int = 0, time_limit: int | None = None) -> dict[str, Any]:
+    """Defaults for an env the table lacks, from its action bounds and observation scale (module doc);
+    ``time_limit`` replaces the env's own (``--params max_episode_steps:N``)."""
     import gymnasium as gym
     from gymnasium import spaces
 
@@ -153,7 +185,7 @@ def fallback_row(env_id: str, seed: int = 0) -> dict[str, Any]:
     from envs.wrappers import dependency_hint
 
     try:
-        env = gym.make(env_id)
+        env = gym.make(env_id, max_episode_steps=time_limit)
     except gym.error.DependencyNotInstalled as err:
         raise MissingExtraError(f"--env {env_id}: {err}; {dependency_hint(env_id)}") from err
     try:
@@ -166,7 +198,7 @@ def fallback_row(env_id: str, seed: int = 0) -> dict[str, Any]:
             )
         obs_scale = probe_observation_scale(env, seed)
         if env.spec is None or env.spec.max_episode_steps is None:
-            raise ValueError(f"--env: {env_id} has no time limit; set max_episode_steps with --params")
+            raise ValueError(f"--env: {env_id} has no time limit; set one with --params max_episode_steps:N")
         threshold = env.spec.reward_threshold
     finally:
         env.close()
@@ -205,11 +237,20 @@ def probe_observation_scale(env: Any, seed: int, steps: int = _PROBE_STEPS) -> f
 
 
 def describe(config: Mapping[str, Any], strategy: str, source: str) -> str:
-    """One line saying what ``train --env`` runs, and from where its defaults came."""
+    """What ``train --env`` runs, and from where its defaults came: one line, and a second one when the
+    budget was rounded up to whole updates."""
     kwargs = dict(config["env"]["kwargs"])
     env_id = kwargs.pop("env_id")
     params = config["strategies"][strategy]
-    return (
-        f"{env_id} ({source}): {kwargs}, N = {config['n_rollouts']}, init_std {config['init_std']}, "
-        f"{config['total_timesteps']} episodes, threshold {config['threshold']}, {strategy} {params}"
+    n, updates, total = config["n_rollouts"], config["updates"], config["total_timesteps"]
+    line = (
+        f"{env_id} ({source}): {kwargs}, N = {n}, init_std {config['init_std']}, "
+        f"{total} episodes, threshold {config['threshold']}, {strategy} {params}"
     )
+    asked = config.get("requested_episodes", total)
+    if asked != total:
+        plural = "s" if updates > 1 else ""
+        line += (
+            f"\nbudget: {asked} episodes rounded up to {updates} whole update{plural} of N = {n} ({total})"
+        )
+    return line
