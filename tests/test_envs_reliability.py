@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import faulty_envs
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -375,29 +376,17 @@ def test_a_non_finite_observation_is_named_not_the_return() -> None:
 
 
 # ---------------------------------------------------------------------------------------------- dead workers
-class _DyingEnv(gym.Env[np.ndarray, np.ndarray]):
-    """Exits its process (code 3) when an action reaches the bound: a crash inside the env's C code."""
-
-    observation_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
-    action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        return np.zeros(1), {}
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        if np.any(np.abs(action) >= 1.0):
-            os._exit(3)
-        return np.zeros(1), 0.0, False, False, {}
-
-
 def test_a_dead_vector_env_worker_is_named_with_its_exit_code_and_theta() -> None:
     """A bare EOFError before; now which worker, its exit code and the first θ it was evaluating."""
     from envs.wrappers import EpisodicWrapper
 
-    if "test/Dying-v0" not in gym.registry:
-        gym.register(id="test/Dying-v0", entry_point=_DyingEnv, max_episode_steps=5)
-    env = EpisodicWrapper("test/Dying-v0", policy="rbf", n_basis=2, vectorization_mode="async", num_workers=2)
+    env = EpisodicWrapper(
+        faulty_envs.register("test/Dying-v0"),
+        policy="rbf",
+        n_basis=2,
+        vectorization_mode="async",
+        num_workers=2,
+    )
     try:
         env.reset(seed=0)
         thetas = np.zeros((4, env.param_dim))
@@ -412,36 +401,11 @@ def test_a_dead_vector_env_worker_is_named_with_its_exit_code_and_theta() -> Non
         env.close()
 
 
-class _FaultyEnv(gym.Env[np.ndarray, np.ndarray]):
-    """Its action picks the fault: >= 1 exits the process (code 3), in [0.5, 1) sleeps for ever, <= -1
-    raises, in (-1, -0.5] returns a NaN reward; anything else is an ordinary zero-reward step."""
-
-    observation_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
-    action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        return np.zeros(1), {}
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        a = float(action[0])
-        if a >= 1.0:
-            os._exit(3)
-        if a >= 0.5:
-            while True:
-                time.sleep(60)
-        if a <= -1.0:
-            raise RuntimeError("the env broke")
-        return np.zeros(1), (math.nan if a <= -0.5 else 0.0), False, False, {}
-
-
 def _faulty_wrapper(**kwargs: object):
     from envs.wrappers import EpisodicWrapper
 
-    if "test/Faulty-v0" not in gym.registry:
-        gym.register(id="test/Faulty-v0", entry_point=_FaultyEnv, max_episode_steps=5)
     options = {"policy": "rbf", "n_basis": 2, "vectorization_mode": "async", "num_workers": 2, **kwargs}
-    env = EpisodicWrapper("test/Faulty-v0", **options)
+    env = EpisodicWrapper(faulty_envs.register("test/Faulty-v0"), **options)
     env.reset(seed=0)
     return env
 

@@ -8,40 +8,12 @@ import time
 import zipfile
 from pathlib import Path
 
-import gymnasium as gym
+import faulty_envs
 import numpy as np
 import pytest
-from gymnasium import spaces
 
 from dreps_gym.limits import DEFAULT_ROLLOUT_TIMEOUT, MAX_WORKERS
 from trainers.trainer import EpisodicTrainer
-
-
-class _SleepyEnv(gym.Env[np.ndarray, np.ndarray]):
-    """A step at an action >= 0.5 never returns; any other step rewards 0."""
-
-    observation_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
-    action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        return np.zeros(1), {}
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        while float(action[0]) >= 0.5:
-            time.sleep(60)
-        return np.zeros(1), 0.0, False, False, {}
-
-
-class _SleepyBatchEnv(_SleepyEnv):
-    """The batched path of a project task (one call per chunk of θ), hanging on a θ >= 0.5."""
-
-    supports_batch = True
-
-    def evaluate_batch(self, thetas: np.ndarray) -> tuple[np.ndarray, dict]:
-        for theta in thetas:
-            self.step(theta)
-        return np.zeros(len(thetas)), {}
 
 
 def test_rollout_workers_is_bounded_in_the_constructor() -> None:
@@ -84,9 +56,7 @@ def test_the_vector_backend_stops_a_hanging_env_after_the_trainers_timeout() -> 
     """``AsyncVectorEnv.call`` waited for ever on an env whose step never returns."""
     from envs.wrappers import EpisodicWrapper
 
-    if "test/Sleepy-v0" not in gym.registry:
-        gym.register(id="test/Sleepy-v0", entry_point=_SleepyEnv, max_episode_steps=5)
-    env = EpisodicWrapper("test/Sleepy-v0", policy="rbf", n_basis=2)
+    env = EpisodicWrapper(faulty_envs.register("test/Sleepy-v0"), policy="rbf", n_basis=2)
     model = EpisodicTrainer(
         env, strategy="dreps", n_rollouts=4, seed=0, init_mean=0.7, init_std=1e-3,
         rollout_backend="vector", rollout_workers=2, rollout_timeout=2.0,
@@ -102,8 +72,8 @@ def test_the_vector_backend_stops_a_hanging_env_after_the_trainers_timeout() -> 
         model.env.close()
 
 
-def _sleepy_batch_env() -> _SleepyBatchEnv:
-    return _SleepyBatchEnv()
+def _sleepy_batch_env() -> faulty_envs.FaultyBatchEnv:
+    return faulty_envs.FaultyBatchEnv()
 
 
 def test_sub_process_workers_of_a_project_task_time_out_too() -> None:
