@@ -87,7 +87,7 @@ def run_ars(config: dict[str, Any], strategy: str, seed: int) -> list[Row]:
     started = time.perf_counter()
     env, params = config["env"], config["strategies"][strategy]
     job = AgentJob(env["id"], env["kwargs"], config["n_rollouts"], config["updates"], seed, None, params)
-    curve, steps, seconds = train_ars(job)
+    curve, steps, seconds, _ = train_ars(job)
     # ARS does not expose its candidates' returns to a callback: no best-sample column for it
     return [
         {**_row(strategy, seed, k, e, s, r, math.nan, started), "wall_time": t}

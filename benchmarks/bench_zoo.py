@@ -1,29 +1,30 @@
 """The Gymnasium results table (rl-baselines3-zoo's benchmark.md shape): every env of the per-env table.
 
-For one env of ``configs/hyperparams/gym.yml`` this trains DREPS, REPS, pycma, random search (through the
-trainer, with the table's defaults: what ``train --env`` gives) and sb3-contrib's ARS (on the underlying
-env, the table's ``ars`` section) with the same seeds and the same budget in episodes; the return of
-each policy mean (ARS: its deterministic policy) is scored after every block of episodes on the wrapper's
-episode seeds. Rows go to ``OUT/<env>/curves.csv`` as each run finishes, so a piece can be stopped and
-the same command resumes it. ``report`` then writes ``docs/results/gym/benchmark.md``: per env and method
-the runs reaching the threshold, the episodes to it (median and IQR over seeds), the final return after
-the budget (median and IQR) and its IQM with a 95 % stratified-bootstrap interval from ``rliable``.
+For one env of ``configs/hyperparams/gym.yml`` this builds the comparison config ``train --env`` would
+train each method with (DREPS, REPS, pycma, random search through the trainer, sb3-contrib's ARS on the
+underlying env; the same seeds, budget in episodes, N and ``init_std``; ARS' own step sizes from its
+section) and runs it through the comparison runner (``compare``: parallel jobs, a run's rows appended
+as it finishes, ``--resume`` by default), into ``OUT/<env>/``. Every method's policy mean is scored as
+:mod:`envs.evaluation` says: 10 evaluation episodes on fixed seeds training never draws, every E training
+episodes (the row's ``evaluation.every``, by default about 20 scores a run), and 100 episodes for the last
+policy. ``report`` then writes ``docs/results/gym/benchmark.md``: per env and method the runs reaching
+the threshold (the first score ≥ the threshold), the training episodes to it (median and IQR over
+seeds), the final score (median and IQR) and its IQM with a 95 % stratified-bootstrap interval from
+``rliable``.
 
 ``evotorch`` runs EvoTorch's ``GymNE`` (PGPE and CMA-ES, ``Linear(obs_length, act_length)``: the same
-a·(o + 1) linear policy, with its own observation normalisation) on the same budget and seeds, scored
-the same way: an outside reference, needing the ``gymbench`` extra.
+a·(o + 1) linear policy, with its own observation normalisation) on the same budget and seeds, scored by
+the same evaluation function: an outside reference, needing the ``gymbench`` extra. Its rows go to
+``OUT/<env>/evotorch.csv`` (the same columns).
 
     python benchmarks/bench_zoo.py run Swimmer-v5 --seeds 5 --jobs 2          # resumable
-    python benchmarks/bench_zoo.py evotorch Swimmer-v5 --seeds 5 --jobs 2
-    python benchmarks/bench_zoo.py report                                    # benchmark.md from every csv
-
-Heavy: run each piece as ``nice -n 10 flock /work/locks/heavy.lock python benchmarks/bench_zoo.py ...``.
+    python benchmarks/bench_zoo.py evotorch Swimmer-v5 --seeds 3
+    python benchmarks/bench_zoo.py report                                    # benchmark.md from every env
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -36,10 +37,8 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from bench_gym import Row, append_rows, read_rows, run_ars, run_trainer, runs_of  # noqa: E402
 
 METHODS = ("dreps", "reps", "cmaes", "ars", "random")
 EVOTORCH = ("evotorch-pgpe", "evotorch-cmaes")
@@ -52,38 +51,45 @@ REPORT = ROOT / "docs" / "results" / "gym" / "benchmark.md"
 
 
 # ---------------------------------------------------------------------------------------------- runs
-def env_config(env_id: str, method: str, episodes: int | None) -> dict[str, Any]:
-    """The config ``train --env`` builds for this method (ARS: the table's ``ars`` section)."""
+def table_config(env_id: str, methods: list[str], episodes: int | None) -> dict[str, Any]:
+    """One comparison config holding every method's ``train --env`` config (they share all but their
+    own section: a row that gave a method another N or ``init_std`` would not be a fair table)."""
     from trainers.experiments.zoo import zoo_config
 
-    strategy = method if method in ("dreps", "reps", "cmaes", "random", "ars") else "random"
-    config, _ = zoo_config(env_id, strategy, episodes)
-    if method not in config["strategies"]:
-        config["strategies"] = {method: {}}
-    return config
+    configs = [zoo_config(env_id, method, episodes)[0] for method in methods]
+    shared = ("env", "n_rollouts", "updates", "init_std", "threshold", "evaluation")
+    for method, config in zip(methods, configs, strict=True):
+        for key in shared:
+            if config[key] != configs[0][key]:
+                raise SystemExit(f"{env_id}: {method}'s {key} differs from {methods[0]}'s in the table")
+    merged = dict(configs[0])
+    merged["strategies"] = {m: dict(c["strategies"][m]) for m, c in zip(methods, configs, strict=True)}
+    merged["seeds"] = 1
+    return merged
 
 
-def run_one(env_id: str, method: str, seed: int, episodes: int | None) -> list[Row]:
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    import torch
+def sweep(env_id: str, methods: list[str], seeds: int, jobs: int, episodes: int | None, out: Path) -> None:
+    """The missing (method, seed) runs of ``out`` through the comparison runner, resumed."""
+    from trainers.experiments.compare import compare
 
-    torch.set_num_threads(1)
-    config = env_config(env_id, method, episodes)
-    if method == "ars":
-        return run_ars(config, method, seed)
-    if method.startswith("evotorch-"):
-        return run_evotorch(config, method, seed)
-    return run_trainer(config, method, seed)
+    config = table_config(env_id, methods, episodes)
+    started = time.perf_counter()
+    resume = (out / "curves.csv").is_file() or (out / "run.json").is_file()
+    compare(config, out, seeds=seeds, jobs=jobs, progress=False, strategies=methods, resume=resume)
+    print(f"{env_id}: {time.perf_counter() - started:.0f} s; load average {os.getloadavg()}", flush=True)
 
 
-def run_evotorch(config: dict[str, Any], method: str, seed: int) -> list[Row]:
-    """EvoTorch's GymNE on the same linear policy and budget; its center scored on our episode seeds."""
+def run_evotorch(config: dict[str, Any], method: str, seed: int) -> Any:
+    """EvoTorch's GymNE on the same linear policy and budget; its centre scored by the evaluation function."""
     import gymnasium as gym
     import torch
-    from bench_gym import _row
     from evotorch.algorithms import CMAES, PGPE
     from evotorch.neuroevolution import GymNE
 
+    from envs.evaluation import evaluate_controller
+    from trainers.experiments.jobs import RunResult
+
+    torch.set_num_threads(1)
     torch.manual_seed(seed)
     np.random.seed(seed)
     kwargs = dict(config["env"]["kwargs"])
@@ -100,11 +106,12 @@ def run_evotorch(config: dict[str, Any], method: str, seed: int) -> list[Row]:
     else:
         searcher = CMAES(problem, stdev_init=std, popsize=n)
     scorer = gym.make("dreps_gym/Episodic-v0", env_id=env_id, **kwargs).unwrapped
-    scorer.reset(seed=seed)
     low, high = scorer.inner.action_space.low, scorer.inner.action_space.high
-    budget, started, rows, best = config["n_rollouts"] * config["updates"], time.perf_counter(), [], -math.inf
+    plan, budget = config["evaluation"], config["n_rollouts"] * config["updates"]
+    result = RunResult(method, seed, [], 0.0)
+    started = time.perf_counter()
 
-    def score() -> float:
+    def point(episodes: int, steps: int, n_episodes: int) -> None:
         policy = problem.to_policy(searcher.status.get("center", None))
 
         def act(obs: np.ndarray, t: int) -> np.ndarray:
@@ -112,57 +119,56 @@ def run_evotorch(config: dict[str, Any], method: str, seed: int) -> list[Row]:
                 out = policy(torch.as_tensor(obs, dtype=torch.float32)).numpy()
             return np.clip(out.astype(np.float64), low, high)
 
-        return scorer.evaluate_controller(act)[0]
+        score = evaluate_controller(scorer, act, n_episodes, seed)
+        result.curve.append((episodes, score.mean))
+        result.env_steps.append(steps)
+        result.wall_times.append(time.perf_counter() - started)
+        result.evaluations[episodes] = (score.mean, score.std, score.n_episodes)
 
     episodes = steps = 0
-    rows.append(_row(method, seed, 0, 0, 0, score(), best, started))
+    point(0, 0, plan["n_episodes"])
     try:
         while episodes < budget:
             searcher.step()
             episodes = int(problem.status.get("total_episode_count", episodes + n))
             steps = int(problem.status.get("total_interaction_count", steps))
-            best = max(best, float(searcher.population.evals.max()))
-            rows.append(_row(method, seed, len(rows), episodes, steps, score(), best, started))
+            if episodes >= budget:
+                point(episodes, steps, plan["final_episodes"] or plan["n_episodes"])
+            elif episodes - result.curve[-1][0] >= plan["every"]:
+                point(episodes, steps, plan["n_episodes"])
     finally:
         scorer.close()
-    return rows
+    result.wall_seconds = time.perf_counter() - started
+    return result
 
 
-def sweep(env_id: str, methods: list[str], seeds: int, jobs: int, episodes: int | None, out: Path) -> None:
-    """Run the (method, seed) pairs missing from ``out/curves.csv``, two at a time."""
-    from joblib import Parallel, delayed
+def sweep_evotorch(env_id: str, methods: list[str], seeds: int, episodes: int | None, out: Path) -> None:
+    """EvoTorch's runs missing from ``out/evotorch.csv``, one at a time (each row block appended)."""
+    from trainers.experiments.compare import append_rows
+    from trainers.experiments.jobs import CSV_COLUMNS, curve_rows
+    from trainers.experiments.plotting import read_curves
 
+    config = table_config(env_id, ["dreps"], episodes)
+    path = out / "evotorch.csv"
     out.mkdir(parents=True, exist_ok=True)
-    meta_path = out / "run.json"
-    budget = env_config(env_id, "dreps", episodes)
-    meta = {
-        "env": env_id,
-        "episodes": budget["n_rollouts"] * budget["updates"],
-        "threshold": budget["threshold"],
-    }
-    if meta_path.is_file() and json.loads(meta_path.read_text()) != meta:
-        raise SystemExit(f"{out} holds runs with {json.loads(meta_path.read_text())}, not {meta}")
-    meta_path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-    csv_path = out / "curves.csv"
-    done = {(r["strategy"], r["seed"]) for r in read_rows(csv_path)}
-    tasks = [(m, s) for s in range(seeds) for m in methods if (m, s) not in done]
-    started = time.perf_counter()
-    runner = Parallel(n_jobs=jobs, return_as="generator_unordered")
-    for rows in runner(delayed(run_one)(env_id, m, s, episodes) for m, s in tasks):
-        append_rows(csv_path, rows)
-        print(
-            f"{env_id} {rows[0]['strategy']} seed {rows[0]['seed']}: final {rows[-1]['reward']:.1f}",
-            flush=True,
-        )
-    print(f"{len(tasks)} runs in {time.perf_counter() - started:.0f} s; load average {os.getloadavg()}")
+    done = {(c.strategy, c.seed) for c in read_curves(path)} if path.is_file() else set()
+    for seed in range(seeds):
+        for method in methods:
+            if (method, seed) not in done:
+                result = run_evotorch(config, method, seed)
+                append_rows(path, curve_rows(result), header=CSV_COLUMNS)
+                print(f"{env_id} {method} seed {seed}: final {result.curve[-1][1]:.1f}", flush=True)
 
 
 # ---------------------------------------------------------------------------------------------- report
-def episodes_to(run: list[Row], threshold: float | None) -> float:
-    """Episodes until the policy mean's return first reaches ``threshold`` (inf if never)."""
+def episodes_to(curve: Any, threshold: float | None) -> float:
+    """Training episodes until the first score ≥ ``threshold`` (inf if never, NaN without threshold)."""
     if threshold is None:
         return math.nan
-    return next((float(r["episodes"]) for r in run if r["reward"] >= threshold), math.inf)
+    return next(
+        (float(e) for e, s in zip(curve.columns["rollouts"], curve.reward, strict=True) if s >= threshold),
+        math.inf,
+    )
 
 
 def quartiles(values: list[float]) -> tuple[float, float, float]:
@@ -199,44 +205,63 @@ def _fmt(value: float) -> str:
     return "∞" if math.isinf(value) else f"{value:,.0f}" if abs(value) >= 100 else f"{value:.3g}"
 
 
+def env_curves(folder: Path) -> dict[str, list[Any]]:
+    """The scored runs of an env folder (the comparison's and EvoTorch's), by method."""
+    from trainers.experiments.plotting import read_curves
+
+    runs: dict[str, list[Any]] = {}
+    for name in ("curves.csv", "evotorch.csv"):
+        if (folder / name).is_file():
+            for curve in read_curves(folder / name):
+                runs.setdefault(curve.strategy, []).append(curve.scored())
+    return runs
+
+
 def env_table(folder: Path) -> list[str]:
+    import json
+
     meta = json.loads((folder / "run.json").read_text(encoding="utf-8"))
-    rows = read_rows(folder / "curves.csv")
-    threshold = meta["threshold"]
+    threshold, budget = meta["threshold"], meta["n_rollouts"] * meta["updates"]
+    runs = env_curves(folder)
     lines = []
-    runs = runs_of(rows)
-    order = [m for m in (*METHODS, *EVOTORCH) if m in runs]
-    for method in order:
-        seeds = runs[method]
-        hits = [episodes_to(run, threshold) for run in seeds.values()]
-        finals = [run[-1]["reward"] for run in seeds.values()]
+    for method in [m for m in (*METHODS, *EVOTORCH) if m in runs]:
+        curves = sorted(runs[method], key=lambda c: c.seed)
+        hits = [episodes_to(c, threshold) for c in curves]
+        finals = [float(c.reward[-1]) for c in curves]
         reached = "–" if threshold is None else f"{sum(math.isfinite(h) for h in hits)}/{len(hits)}"
-        if threshold is None:
-            to_target = "–"
-        else:
+        to_target = "–"
+        if threshold is not None:
             lo, med, hi = quartiles(hits)
             to_target = f"{_fmt(med)} [{_fmt(lo)}, {_fmt(hi)}]"
         lo, med, hi = quartiles(finals)
         iqm, ci_lo, ci_hi = iqm_interval(finals)
-        wall = np.median([run[-1]["wall_time"] for run in seeds.values()])
+        wall = np.median([c.columns["wall_time"][-1] for c in curves])
         lines.append(
-            f"| {meta['env']} | {NAMES.get(method, method)} | {len(seeds)} | {meta['episodes']:,} | "
-            f"{_fmt(threshold) if threshold is not None else '–'} | {reached} | {to_target} | "
-            f"{med:.1f} [{lo:.1f}, {hi:.1f}] | {iqm:.1f} [{ci_lo:.1f}, {ci_hi:.1f}] | {wall:.0f} |"
+            f"| {meta['env']['kwargs']['env_id']} | {NAMES.get(method, method)} | {len(curves)} | "
+            f"{budget:,} | "
+            f"{meta['evaluation']['every']:,} | {_fmt(threshold) if threshold is not None else '–'} | "
+            f"{reached} | {to_target} | {med:.1f} [{lo:.1f}, {hi:.1f}] | "
+            f"{iqm:.1f} [{ci_lo:.1f}, {ci_hi:.1f}] | {wall:.0f} |"
         )
     return lines
 
 
 def report(out: Path, path: Path) -> str:
-    folders = sorted(p.parent for p in out.glob("*/curves.csv"))
-    header = [
-        "| env | method | seeds | budget (episodes) | threshold | runs reaching | episodes to threshold, "
-        "median [IQR] | final return, median [IQR] | final return, IQM [95 % CI] | wall s / run |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    lines = [line for folder in folders for line in env_table(folder)]
     from trainers.experiments.zoo import load_table
 
+    folders = sorted(p.parent for p in out.glob("*/run.json"))
+    header = [
+        "Every score is the mean return of the policy mean over evaluation episodes on fixed seeds that "
+        "training never draws (the observation normaliser frozen, the unshaped env return): 10 episodes "
+        "every E training episodes (the column), 100 for the last policy. Runs reaching: the first score "
+        "≥ the threshold; final: the last policy's 100-episode score. Evaluation episodes are not charged "
+        "to the budget.",
+        "",
+        "| env | method | seeds | budget (episodes) | E | threshold | runs reaching | episodes to threshold, "
+        "median [IQR] | final score, median [IQR] | final score, IQM [95 % CI] | wall s / run |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines = [line for folder in folders for line in env_table(folder)]
     measured = {folder.name for folder in folders}
     missing = [env for env in load_table() if env not in measured]
     note = [f"\nNot measured yet: {', '.join(missing)}."] if missing else []
@@ -262,8 +287,12 @@ def main() -> None:
         return
     if not args.env:
         parser.error("give an env id")
-    methods = args.methods or list(EVOTORCH if args.what == "evotorch" else METHODS)
-    sweep(args.env, methods, args.seeds, args.jobs, args.episodes, args.out / args.env)
+    if args.what == "evotorch":
+        sweep_evotorch(
+            args.env, list(args.methods or EVOTORCH), args.seeds, args.episodes, args.out / args.env
+        )
+        return
+    sweep(args.env, list(args.methods or METHODS), args.seeds, args.jobs, args.episodes, args.out / args.env)
 
 
 if __name__ == "__main__":

@@ -68,6 +68,7 @@ class RolloutResult:
     obs_mean: np.ndarray
     obs_m2: np.ndarray  # in units of obs_unit² (:mod:`envs.normalizer`)
     obs_unit: np.ndarray
+    returns: tuple[float, ...] = ()  # each episode's return, in the order of its seeds
 
 
 def run_episodes(
@@ -101,7 +102,7 @@ def run_episodes(
         steps += t
         visited.append(episode)
     count, mean, m2, unit = observation_statistics(np.concatenate(visited))
-    return RolloutResult(float(np.mean(returns)), steps, count, mean, m2, unit)
+    return RolloutResult(float(np.mean(returns)), steps, count, mean, m2, unit, tuple(returns))
 
 
 def policy_controller(
@@ -242,10 +243,7 @@ class EpisodicWrapper(EpisodicEnv):
         seeds = self.episode_seeds(len(thetas))
         scale = self.observation_scale()
         jobs = [(theta, row, scale) for theta, row in zip(thetas, seeds, strict=True)]
-        if self.job_runner is not None:
-            results = self.job_runner(jobs)
-        else:
-            results = self._run_vectorized(jobs) if self.vectorization_mode else self._run_here(jobs)
+        results = self._run_jobs(jobs)
         if self.update_normalizer:
             for result in results:
                 self.normalizer.merge(result.obs_count, result.obs_mean, result.obs_m2, result.obs_unit)
@@ -260,6 +258,28 @@ class EpisodicWrapper(EpisodicEnv):
         """
         result = run_episodes(self.inner, act, self.episode_seeds(1)[0], self.max_steps)
         return result.mean_return, result.env_steps
+
+    def episode_returns(self, theta: np.ndarray, seeds: Sequence[int]) -> tuple[np.ndarray, int]:
+        """Each episode's return of the policy at ``θ`` on the given episode seeds, and the env steps.
+
+        This is how a policy is scored (:mod:`envs.evaluation`): the episodes run where the batches run
+        (in-process, the vector env's workers or Ray actors), one job per episode, with the observation
+        scale frozen as it is now. Neither ``np_random`` nor the normaliser moves, so training after an
+        evaluation is exactly what it would have been without it.
+        """
+        theta = self.check_actions(theta)
+        if len(theta) != 1:
+            raise ValueError(f"theta must be one parameter vector, got {len(theta)}")
+        theta = np.clip(theta[0], self.action_space.low, self.action_space.high)
+        scale = self.observation_scale()
+        results = self._run_jobs([(theta, np.asarray([seed], dtype=np.int64), scale) for seed in seeds])
+        returns = np.array([value for result in results for value in result.returns], dtype=np.float64)
+        return returns, int(sum(result.env_steps for result in results))
+
+    def _run_jobs(self, jobs: list[Job]) -> list[RolloutResult]:
+        if self.job_runner is not None:
+            return self.job_runner(jobs)
+        return self._run_vectorized(jobs) if self.vectorization_mode else self._run_here(jobs)
 
     def _run_here(self, jobs: list[Job]) -> list[RolloutResult]:
         out = []

@@ -1,4 +1,11 @@
-"""Callbacks SB3 does not have; everything else (EvalCallback, CheckpointCallback, ...) is SB3's own.
+"""Callbacks SB3 does not have; everything else (CheckpointCallback, StopTrainingOnMaxEpisodes, ...) is
+SB3's own.
+
+:class:`EvaluationCallback` is SB3's ``EvalCallback`` for parameter-space training on a step env: every
+``eval_freq`` rollouts it scores the policy mean over ``n_eval_episodes`` evaluation episodes
+(:mod:`envs.evaluation`: fixed seeds training never draws, the observation normaliser frozen) and logs
+``eval/mean_return`` and ``eval/std_return``. SB3's own ``EvalCallback`` cannot do this: it steps an eval
+env with the agent's actions, and here an action is a whole parameter vector.
 
 :class:`PolicyImageCallback` draws, for 2-D policies, the update's samples (coloured by reward), the
 strategy's clusters and the policy, and logs the picture to TensorBoard as ``train/policy_image``. The
@@ -14,6 +21,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 from stable_baselines3.common.logger import Image
+
+from envs.evaluation import N_EVAL_EPISODES, Evaluation, evaluate_theta, is_step_task
 
 #: Tag of the 2-D image in TensorBoard (documented in docs/tensorboard.md).
 IMAGE_TAG = "train/policy_image"
@@ -122,3 +131,72 @@ class RolloutProgressBar(ProgressBarCallback):
     def _on_step(self) -> bool:
         self.pbar.update(1)
         return True
+
+
+class EvaluationCallback(BaseCallback):
+    """Score the trainer's policy mean every ``eval_freq`` rollouts, and at the start of training.
+
+    :param eval_freq: training rollouts between two evaluations (checked after each update, so an
+        evaluation falls on the first update boundary at or past each multiple).
+    :param n_eval_episodes: evaluation episodes per score.
+    :param seed: fixes the evaluation seeds (default: the trainer's seed).
+
+    The scores are kept in :attr:`evaluations` as ``(num_timesteps, Evaluation)``: the policy scored at
+    ``num_timesteps`` is the one that draws the next batch. Each is logged as ``eval/mean_return`` and
+    ``eval/std_return`` (and ``eval/episodes``, the episodes behind the mean) and dumped at its step, as
+    SB3's ``EvalCallback`` does. Evaluation episodes are not timesteps.
+    """
+
+    def __init__(
+        self,
+        eval_freq: int,
+        n_eval_episodes: int = N_EVAL_EPISODES,
+        seed: int | None = None,
+        verbose: int = 0,
+    ) -> None:
+        super().__init__(verbose)
+        if isinstance(eval_freq, bool) or not isinstance(eval_freq, int) or eval_freq < 1:
+            raise ValueError(f"eval_freq must be a positive number of rollouts, got {eval_freq!r}")
+        if isinstance(n_eval_episodes, bool) or not isinstance(n_eval_episodes, int) or n_eval_episodes < 1:
+            raise ValueError(f"n_eval_episodes must be a positive integer, got {n_eval_episodes!r}")
+        self.eval_freq, self.n_eval_episodes, self.seed = eval_freq, n_eval_episodes, seed
+        self.evaluations: list[tuple[int, Evaluation]] = []
+        self._wrapper: Any = None
+
+    def _init_callback(self) -> None:
+        batch_env = getattr(self.model, "_batch_env", None)
+        if batch_env is None or not is_step_task(batch_env):
+            raise ValueError(
+                "EvaluationCallback scores the policy on a step env behind the episodic wrapper "
+                "(gym.make('dreps_gym/Episodic-v0', env_id=...)) trained in this process (n_envs=1)"
+            )
+        self._wrapper = batch_env.unwrapped
+        if self.seed is None:
+            self.seed = getattr(self.model, "seed", None)
+
+    def _on_training_start(self) -> None:
+        if not self.evaluations or self.evaluations[-1][0] != self.num_timesteps:
+            self.evaluate()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        last = self.evaluations[-1][0] if self.evaluations else 0
+        if self.num_timesteps - last >= self.eval_freq:
+            self.evaluate()
+
+    def evaluate(self, n_episodes: int | None = None) -> Evaluation:
+        """Score the current policy mean now (``n_episodes``, default ``n_eval_episodes``); log, keep it."""
+        n_episodes = self.n_eval_episodes if n_episodes is None else n_episodes
+        theta = np.asarray(self.model.strategy.mean, dtype=np.float64)
+        result = evaluate_theta(self._wrapper, theta, n_episodes, self.seed)
+        self.num_timesteps = int(self.model.num_timesteps)
+        self.evaluations.append((self.num_timesteps, result))
+        self.logger.record("eval/mean_return", result.mean)
+        self.logger.record("eval/std_return", result.std)
+        self.logger.record("eval/episodes", result.n_episodes, exclude="tensorboard")
+        self.logger.dump(step=self.num_timesteps)
+        if self.verbose:
+            print(f"Eval num_timesteps={self.num_timesteps}, mean return {result.summary()}")
+        return result

@@ -329,7 +329,7 @@ class EpisodicTrainer(TrainerPersistence):
             if not self._update(callback, log_interval):
                 break
         if self._undumped_step is not None:  # the last update, when log_interval skipped it
-            self.logger.dump(step=self._undumped_step)
+            self._dump(self._undumped_step)
             self._undumped_step = None
         callback.on_training_end()
         return self
@@ -426,11 +426,16 @@ class EpisodicTrainer(TrainerPersistence):
         callback.update_locals({"info": info, "strategy_info": info, "policy_mean_reward": mean_reward})
         callback.on_rollout_end()
         if self._n_updates == 1 or (log_interval > 0 and self._n_updates % log_interval == 0):
-            self.logger.dump(step=self.num_timesteps)
+            self._dump(self.num_timesteps)
             self._undumped_step = None
         else:
             self._undumped_step = self.num_timesteps
         return True
+
+    def _dump(self, step: int) -> None:
+        """Write what was recorded; nothing when a callback (the evaluation) has just dumped it all."""
+        if self.logger.name_to_value:
+            self.logger.dump(step=step)
 
     def _show_policy(self, info: Mapping[str, Any]) -> None:
         """Hand a rendering env the new policy and this update's clusters (DREPS' ``clusters_low`` /

@@ -12,6 +12,11 @@
 #   threshold               success: the env spec's reward_threshold, or the ARS paper's for MuJoCo
 #                           (Mania, Guy & Recht 2018, Table 1: Swimmer 325, Hopper 3120, HalfCheetah 3430,
 #                           Walker2d 4390); null where neither exists
+#   evaluation              how the policy mean is scored (optional): {n_episodes: 10, every: E training
+#                           episodes (default: about 20 scores a run), final_episodes: 100}
+#
+# Every method trains on the env's own, unshaped reward (no alive-bonus offsets or other shaping for one
+# method alone), and every score is the unshaped return on evaluation seeds training never draws.
 #
 # How each row was measured: benchmarks/bench_zoo.py (docs/results/gym/benchmark.md).
 
@@ -97,7 +102,7 @@ Hopper-v5:
   threshold: 3120.0
   dreps: {}                # DREPS' defaults (reuse 4N)
   reps: {n_reuse: 64}      # 4N as DREPS (REPS' own default is the paper's 400)
-  ars: {n_delta: 8, n_top: 4, learning_rate: 0.01, delta_std: 0.025, alive_bonus_offset: -1}
+  ars: {n_delta: 8, n_top: 4, learning_rate: 0.01, delta_std: 0.025}
 
 HalfCheetah-v5:
   policy: linear
@@ -121,7 +126,7 @@ Walker2d-v5:
   threshold: 4390.0
   dreps: {}                # DREPS' defaults (reuse 4N)
   reps: {n_reuse: 80}      # 4N as DREPS (REPS' own default is the paper's 400)
-  ars: {n_delta: 40, n_top: 30, learning_rate: 0.03, delta_std: 0.025, alive_bonus_offset: -1}
+  ars: {n_delta: 40, n_top: 30, learning_rate: 0.03, delta_std: 0.025}
 
 LunarLanderContinuous-v3:   # needs Box2D: pip install "dreps-gym[box2d]"
   policy: linear

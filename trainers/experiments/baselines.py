@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -27,6 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 import dreps_gym  # noqa: F401  (registers the env ids, also in fresh worker processes)
+from envs.evaluation import evaluate_controller
 from trainers.experiments.config import EXTRA_STRATEGIES, ConfigError, check_signature
 
 #: Agent name -> class name in ``stable_baselines3`` (or ``sb3_contrib`` for :data:`CONTRIB_AGENTS`).
@@ -88,9 +90,17 @@ def check_agent_params(name: str, params: Mapping[str, Any]) -> None:
         check_signature(agent_class(name), own, "")
 
 
-def policy_mean_curve(eval_env: gym.Env, every: int) -> Any:
-    """An SB3 callback that evaluates the agent's deterministic action once every ``every`` timesteps."""
+def policy_mean_curve(eval_env: gym.Env, every: int, evaluation: Mapping[str, int] | None = None) -> Any:
+    """An SB3 callback that evaluates the agent's deterministic action once every ``every`` timesteps.
+
+    On a step env behind the episodic wrapper (``evaluation`` given) the action, a θ of the training
+    env's wrapper, is also scored as every method's policy mean is (:mod:`envs.evaluation`): every
+    ``evaluation["every"]`` rollouts over ``evaluation["n_episodes"]`` episodes, with the training env's
+    observation normaliser frozen.
+    """
     from stable_baselines3.common.callbacks import BaseCallback
+
+    from envs.evaluation import evaluate_theta
 
     class PolicyMeanCurve(BaseCallback):
         """Every ``every`` timesteps (and at the start), one rollout of the deterministic action."""
@@ -101,14 +111,28 @@ def policy_mean_curve(eval_env: gym.Env, every: int) -> Any:
             self.curve: list[tuple[int, float]] = []
             #: Underlying env steps so far at each curve point (``info["env_steps"]``, else 1 per step).
             self.env_steps: list[int] = []
+            #: rollouts -> (mean, sd, episodes) of each score (step envs only)
+            self.evaluations: dict[int, tuple[float, float, int]] = {}
             self._steps = 0
             self._observation, _ = eval_env.reset(seed=0)
 
-        def _record(self) -> None:
+        def _action(self) -> np.ndarray:
             action, _ = self.model.predict(self._observation, deterministic=True)
-            _, reward, _, _, _ = self.eval_env.step(np.asarray(action, dtype=np.float64))
+            return np.asarray(action, dtype=np.float64)
+
+        def _record(self) -> None:
+            _, reward, _, _, _ = self.eval_env.step(self._action())
             self.curve.append((self.num_timesteps, float(reward)))
             self.env_steps.append(self._steps)
+            last = max(self.evaluations, default=-(10**18))
+            if evaluation is not None and self.num_timesteps - last >= evaluation["every"]:
+                self.score(evaluation["n_episodes"])
+
+        def score(self, n_episodes: int) -> None:
+            """Score the deterministic action over ``n_episodes`` evaluation episodes."""
+            wrapper = self.model.get_env().envs[0].unwrapped  # the training env: its normaliser
+            result = evaluate_theta(wrapper, self._action(), n_episodes, self.model.seed)
+            self.evaluations[int(self.num_timesteps)] = (result.mean, result.std, result.n_episodes)
 
         def _on_training_start(self) -> None:
             self._record()  # the initial policy, at 0 rollouts, as for the REPS family
@@ -118,6 +142,10 @@ def policy_mean_curve(eval_env: gym.Env, every: int) -> Any:
             if self.num_timesteps % self.every == 0:
                 self._record()
             return True
+
+        def _on_training_end(self) -> None:
+            if evaluation is not None and evaluation["final_episodes"]:
+                self.score(evaluation["final_episodes"])
 
     return PolicyMeanCurve()
 
@@ -134,18 +162,29 @@ def train_agent(
     save_path: str | Path | None = None,
     callback: Any = None,
     with_env_steps: bool = False,
+    evaluation: Mapping[str, int] | None = None,
+    record: AgentRecord | None = None,
 ) -> Curve | list[tuple[int, float, int]]:
     """Train one SB3 agent for ``n_rollouts × updates`` rollouts; return ``[(rollouts, reward of mean)]``.
 
     With ``save_path`` the trained agent is also saved there (SB3's own zip; reload with ``PPO.load``).
     ``callback`` (an SB3 callback or a list of them) runs beside the curve recorder (not for ARS on a
     wrapped id, which is stepped one update at a time). With ``with_env_steps`` each point is
-    ``(rollouts, reward, underlying env steps so far)``.
+    ``(rollouts, reward, underlying env steps so far)``. On a step env behind the episodic wrapper,
+    ``evaluation`` (a config's ``evaluation`` plan) scores the policy as :mod:`envs.evaluation` says and
+    the scores go into ``record`` (with ARS' wall time per curve point, which no callback sees).
     """
     check_agent_params(name, params)
-    if name == "ars" and _episodic_wrapper(env_id, env_kwargs):
-        job = AgentJob(env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path)
-        curve, steps, _ = train_ars(job)
+    wrapped = _episodic_wrapper(env_id, env_kwargs)
+    evaluation = evaluation if wrapped else None
+    if name == "ars" and wrapped:
+        job = AgentJob(
+            env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path, evaluation
+        )
+        curve, steps, seconds, evaluations = train_ars(job)
+        if record is not None:
+            record.scores.update(evaluations)
+            record.seconds[:] = seconds
         return [(*point, s) for point, s in zip(curve, steps, strict=True)] if with_env_steps else curve
     params = {key: value for key, value in params.items() if key not in EXTRA_AGENT_PARAMS.get(name, {})}
     env = gym.make(env_id, **env_kwargs)
@@ -160,9 +199,11 @@ def train_agent(
             device="cpu",
             **{**agent_defaults(name, n_rollouts), **params},
         )
-        recorder = policy_mean_curve(eval_env, n_rollouts)
+        recorder = policy_mean_curve(eval_env, n_rollouts, evaluation)
         extra = callback if isinstance(callback, list) else [] if callback is None else [callback]
         model.learn(n_rollouts * updates, callback=[recorder, *extra], tb_log_name=f"{name}_seed{seed}")
+        if record is not None:
+            record.scores.update(recorder.evaluations)
         if save_path is not None:
             model.save(save_path)
         if with_env_steps:
@@ -195,21 +236,35 @@ class AgentJob(NamedTuple):
     tensorboard_log: str | None
     params: Mapping[str, Any]
     save_path: str | Path | None = None
+    evaluation: Mapping[str, int] | None = None  # a config's evaluation plan (None: no scores)
 
 
-def train_ars(job: AgentJob) -> tuple[Curve, list[int], list[float]]:
+Scores = dict[int, tuple[float, float, int]]
+
+
+@dataclass
+class AgentRecord:
+    """What a baseline run reports beside its curve: its scores (rollouts -> (mean, sd, episodes)) and,
+    for ARS, the seconds since the start at each curve point."""
+
+    scores: Scores = field(default_factory=dict)
+    seconds: list[float] = field(default_factory=list)
+
+
+def train_ars(job: AgentJob) -> tuple[Curve, list[int], list[float], Scores]:
     """ARS on the step-based env inside an episodic wrapper id, for ``n_rollouts × updates`` episodes.
 
-    Returns the curve ``[(training episodes, return of the deterministic policy)]``, the training env
-    steps and the seconds since the start (scoring included) at each point. ARS is stepped one update at
-    a time (``learn`` with ``reset_num_timesteps=False``) because its own loop counts env steps, not
-    episodes.
+    Returns the curve ``[(training episodes, return of the deterministic policy on one episode)]``, the
+    training env steps and the seconds since the start (scoring included) at each point, and the scores
+    of the evaluation plan (training episodes -> (mean, sd, episodes); :mod:`envs.evaluation`, the same
+    seeds and unshaped return as every other method). ARS is stepped one update at a time (``learn``
+    with ``reset_num_timesteps=False``) because its own loop counts env steps, not episodes.
     """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.utils import configure_logger
     from stable_baselines3.common.vec_env import VecNormalize
 
-    env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path = job
+    env_id, env_kwargs, n_rollouts, updates, seed, tensorboard_log, params, save_path, plan = job
     params = {**EXTRA_AGENT_PARAMS["ars"], **params}
     normalize = bool(params.pop("normalize_observations"))
     scorer = gym.make(env_id, **env_kwargs).unwrapped
@@ -235,11 +290,22 @@ def train_ars(job: AgentJob) -> tuple[Curve, list[int], list[float]]:
         per_update = model.pop_size * model.n_eval_episodes
         budget = n_rollouts * updates
 
+        def act(obs: np.ndarray, t: int) -> np.ndarray:
+            return _ars_action(model, venv, obs)
+
         def score() -> float:
-            return scorer.evaluate_controller(lambda obs, t: _ars_action(model, venv, obs))[0]
+            return scorer.evaluate_controller(act)[0]
+
+        scores: Scores = {}
+
+        def evaluate(episodes: int, n_episodes: int) -> None:
+            if plan is not None and n_episodes:
+                result = evaluate_controller(scorer, act, n_episodes, seed)
+                scores[episodes] = (result.mean, result.std, result.n_episodes)
 
         started = time.perf_counter()
         curve, steps, episodes = [(0, score())], [0], 0
+        evaluate(0, plan["n_episodes"] if plan else 0)
         seconds = [time.perf_counter() - started]
         while episodes < budget:
             model.learn(1, reset_num_timesteps=episodes == 0, log_interval=1)
@@ -247,12 +313,15 @@ def train_ars(job: AgentJob) -> tuple[Curve, list[int], list[float]]:
             if episodes >= len(curve) * n_rollouts or episodes >= budget:
                 curve.append((episodes, score()))
                 steps.append(int(model.num_timesteps))
+                if plan is not None and episodes < budget and episodes - max(scores) >= plan["every"]:
+                    evaluate(episodes, plan["n_episodes"])
                 seconds.append(time.perf_counter() - started)
+        evaluate(episodes, plan["final_episodes"] if plan else 0)
         if save_path is not None:
             model.save(save_path)
             rms = venv.obs_rms  # as plain arrays: model files are data, never pickles (unused when V1)
             np.savez(Path(save_path).with_suffix(".obs_rms.npz"), mean=rms.mean, var=rms.var, count=rms.count)
-        return curve, steps, seconds
+        return curve, steps, seconds, scores
     finally:
         venv.close()
         scorer.close()

@@ -65,7 +65,7 @@ OUTPUTS = ("tb", "curves.csv", "curves.png", "summary.md", "headline.md", "failu
 #: Held (``flock``) by the comparison writing into a folder: a second one given the same folder is refused.
 LOCK_FILE = ".compare.lock"
 #: The config keys a resumed folder must share with the config it is continued with.
-_RUN_KEYS = ("env", "n_rollouts", "updates", "init_std", "init_mean", "threshold")
+_RUN_KEYS = ("env", "n_rollouts", "updates", "init_std", "init_mean", "threshold", "evaluation")
 
 
 # ---------------------------------------------------------------------------------------------- runner
@@ -282,10 +282,10 @@ class _Runner:
     def _record(self, outcome: RunResult | JobFailure) -> None:
         if isinstance(outcome, JobFailure):
             self.failures.append(outcome)
-            _append_locked(self.out / "failures.csv", _failure_rows(outcome))
+            append_rows(self.out / "failures.csv", _failure_rows(outcome))
         else:
             self.results.append(outcome)
-            _append_locked(self.out / "curves.csv", curve_rows(outcome), header=CSV_COLUMNS)
+            append_rows(self.out / "curves.csv", curve_rows(outcome), header=CSV_COLUMNS)
         self._write_summary()
 
     def _write_summary(self, interrupted: bool = False) -> list[Curve]:
@@ -319,7 +319,7 @@ def _failure_rows(failure: JobFailure) -> list[list[Any]]:
     return [[failure.strategy, failure.seed, failure.kind, failure.error]]
 
 
-def _append_locked(path: Path, rows: list[list[Any]], header: Sequence[str] | None = None) -> None:
+def append_rows(path: Path, rows: list[list[Any]], header: Sequence[str] | None = None) -> None:
     """Append ``rows`` in one ``write`` under an exclusive lock, header first if the file is new."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
@@ -353,10 +353,11 @@ def summary_markdown(
         "",
         f"{config['n_rollouts']} rollouts per update, {config['updates']} updates, "
         f"env `{config['env']['id']}` {config['env']['kwargs'] or ''}; "
-        + (
-            f"success = final reward of the policy mean ≥ {threshold}."
-            if threshold is not None
-            else "no success threshold: compare the final rewards and the curves."
+        + _scoring(
+            curves,
+            config,
+            "success = final {what} ≥ {threshold}.",
+            "no success threshold: compare the final {what}s and the curves.",
         ),
         f"Wall time of this invocation {elapsed:.1f} s with {jobs} parallel jobs; per run it excludes worker "
         "start-up.",
@@ -372,6 +373,23 @@ def summary_markdown(
     if notes:
         lines += ["", "## resumed", "", *(f"- {note}" for note in notes)]
     return "\n".join([*lines, ""])
+
+
+def _scoring(curves: Sequence[Curve], config: Mapping[str, Any], with_threshold: str, without: str) -> str:
+    """The success rule's words: on the reward of the policy mean, or on its score when it was evaluated
+    on a step env (then also how: episodes and interval)."""
+    threshold = config.get("threshold")
+    if not curves or not all(curve.evaluated for curve in curves):
+        what = "reward of the policy mean"
+        return (with_threshold if threshold is not None else without).format(what=what, threshold=threshold)
+    plan = config.get("evaluation") or {}
+    how = (
+        f"a score is the policy mean's mean return over {plan.get('n_episodes')} evaluation episodes "
+        f"every {plan.get('every')} rollouts, {plan.get('final_episodes')} for the last policy; "
+    )
+    return how + (with_threshold if threshold is not None else without).format(
+        what="score", threshold=threshold
+    )
 
 
 def _grouped(curves: Iterable[Curve], order: Sequence[str]) -> dict[str, list[Curve]]:
@@ -393,7 +411,10 @@ _HEADLINE_CELLS = ("success", "median", "rollouts", "wall")
 
 
 def _cells(runs: list[Curve], threshold: float | None) -> dict[str, str]:
-    """A strategy's figures over its runs, formatted: summary.md and headline.md show them alike."""
+    """A strategy's figures over its runs, formatted: summary.md and headline.md show them alike.
+
+    On a step env every figure is of the scores (evaluation means, :meth:`Curve.scored`)."""
+    runs = [run.scored() for run in runs]
     finals = np.array([run.reward[-1] for run in runs])
     success = f"{int(np.sum(finals >= threshold))}/{len(runs)}" if threshold is not None else "–"
     median_rollouts = float(
@@ -427,11 +448,7 @@ def headline_markdown(
     threshold = config.get("threshold")
     groups = _grouped(curves, list(config["strategies"]))
     seeds = len({curve.seed for curve in curves})
-    success = (
-        f"success: final reward of the policy mean ≥ {threshold}"
-        if threshold is not None
-        else ("no success threshold")
-    )
+    success = _scoring(curves, config, "success: final {what} ≥ {threshold}", "no success threshold")
     lines = [
         f"`{config['name']}`: {seeds} seeds, {config['n_rollouts']} rollouts per update, {config['updates']} "
         f"updates, env `{config['env']['id']}`; {success}. Wall time {elapsed:.0f} s with {jobs} parallel "
@@ -454,7 +471,8 @@ def _unsuccessful_lines(groups: Mapping[str, list[Curve]], threshold: float | No
         return []
     lines = ["", "| strategy | unsuccessful runs | mean final reward of those |", "|---|---|---|"]
     for name, runs in groups.items():
-        below = [run.reward[-1] for run in runs if not run.reward[-1] >= threshold]
+        finals = [run.scored().reward[-1] for run in runs]
+        below = [final for final in finals if not final >= threshold]
         lines.append(f"| {name} | {len(below)} | {f'{np.mean(below):.3f}' if below else '–'} |")
     return lines
 

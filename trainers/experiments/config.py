@@ -12,6 +12,10 @@ Schema (every key but ``name``, ``env``, ``n_rollouts``, ``updates`` and ``strat
     n_envs: 1                           # >1: rollouts shared by that many sub-processes (SubprocVecEnv)
     seeds: 50                           # how many seeds a comparison runs (0 .. seeds-1)
     threshold: -11.53                   # success threshold on the reward of the policy mean
+    evaluation:                         # step envs behind the episodic wrapper only (envs.evaluation)
+      n_episodes: 10                    # episodes per score of the policy mean
+      every: 200                        # training rollouts between scores (default: about 20 per run)
+      final_episodes: 100               # episodes of the last policy's score (0: no final score)
     strategies:                         # name -> parameters; names come from the strategy registry
       dreps: {epsilon: 0.5, n_reuse: 400}
 
@@ -42,7 +46,8 @@ EXTRA_STRATEGIES: dict[str, Callable[[Mapping[str, Any]], None] | None] = {}
 PLUGIN_MODULES: tuple[str, ...] = ("trainers.experiments.baselines",)
 
 _REQUIRED = ("name", "env", "n_rollouts", "updates", "strategies")
-_OPTIONAL = ("description", "init_std", "init_mean", "n_envs", "seeds", "threshold", "plugins")
+_OPTIONAL = ("description", "init_std", "init_mean", "n_envs", "seeds", "threshold", "plugins", "evaluation")
+_EVALUATION_KEYS = ("n_episodes", "every", "final_episodes")
 _ENV_KEYS = ("id", "kwargs")
 #: A single safe path component: no separators, and never ``.``/``..`` or a hidden name.
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}$")
@@ -164,12 +169,39 @@ def validate_config(raw: Any) -> dict[str, Any]:
         "seeds": _integer(raw.get("seeds", 1), "seeds", 1, MAX_SEEDS),
         "threshold": _optional_number(raw.get("threshold"), "threshold"),
     }
+    cfg["evaluation"] = _evaluation(raw.get("evaluation"), cfg["n_rollouts"], cfg["updates"])
     cfg["strategies"] = _strategies(raw["strategies"])
     cfg["total_timesteps"] = cfg["n_rollouts"] * cfg["updates"]
     return cfg
 
 
 # ------------------------------------------------------------------ field checks
+def evaluation_plan(config: Mapping[str, Any]) -> dict[str, int]:
+    """The config's ``evaluation`` section, or its defaults for a config built without validation."""
+    plan = config.get("evaluation")
+    return dict(plan) if plan else _evaluation(None, config["n_rollouts"], config["updates"])
+
+
+def _evaluation(value: Any, n_rollouts: int, updates: int) -> dict[str, int]:
+    """How the policy mean is scored on a step env: the defaults give about 20 scores a run."""
+    from envs.evaluation import N_EVAL_EPISODES, N_FINAL_EPISODES
+
+    value = {} if value is None else value
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"evaluation: must be a mapping of {', '.join(_EVALUATION_KEYS)}, got {value!r}")
+    unknown = sorted(set(value) - set(_EVALUATION_KEYS))
+    if unknown:
+        raise ConfigError(f"evaluation.{unknown[0]}: unknown key (allowed: {', '.join(_EVALUATION_KEYS)})")
+    every = n_rollouts * max(1, math.ceil(updates / 20))
+    return {
+        "n_episodes": _integer(value.get("n_episodes", N_EVAL_EPISODES), "evaluation.n_episodes", 1, 10_000),
+        "every": _integer(value.get("every", every), "evaluation.every", 1, n_rollouts * updates),
+        "final_episodes": _integer(
+            value.get("final_episodes", N_FINAL_EPISODES), "evaluation.final_episodes", 0, 10_000
+        ),
+    }
+
+
 def _name(value: Any, key: str) -> str:
     if not isinstance(value, str) or not _NAME.match(value):
         raise ConfigError(

@@ -19,11 +19,16 @@ from typing import Any
 
 import numpy as np
 
-from trainers.experiments.config import load_plugin_modules
+from trainers.experiments.config import evaluation_plan, load_plugin_modules
 from trainers.experiments.plotting import Curve, Panel, plot_panels
 
-CSV_COLUMNS = ("strategy", "seed", "update", "rollouts", "reward", "env_steps", "wall_time")
-_CURVE_COLUMNS = CSV_COLUMNS[2:]
+CSV_COLUMNS = (
+    "strategy", "seed", "update", "rollouts", "reward", "env_steps", "wall_time",
+    "eval_mean", "eval_std", "eval_episodes",
+)  # fmt: skip
+#: The score columns: filled where the policy mean was evaluated (step envs), empty elsewhere.
+EVAL_COLUMNS = CSV_COLUMNS[7:]
+_CURVE_COLUMNS = CSV_COLUMNS[2:7]
 #: TensorBoard points per run, for ``train`` and ``compare`` alike: a point every ⌈updates / TB_POINTS⌉
 #: updates, plus the first and the last. Each dump flushes the event file (1–3 ms), which over the
 #: thousands of short runs of a comparison would cost more than the updates; curves.csv has every update.
@@ -46,15 +51,23 @@ class RunResult:
     env_steps: list[int] = field(default_factory=list)  # per curve point, cumulative
     wall_times: list[float] = field(default_factory=list)  # per curve point, seconds since the start
     extra: dict[str, Any] = field(default_factory=dict)
+    #: rollouts -> (mean, sd, episodes) of the evaluation of the policy mean at that curve point
+    evaluations: dict[int, tuple[float, float, int]] = field(default_factory=dict)
 
     @property
     def final_reward(self) -> float:
         return self.curve[-1][1] if self.curve else math.nan
 
     def to_curve(self) -> Curve:
-        """The columns of this run's ``curves.csv`` rows, for the figures."""
-        rows = np.array([row[2:] for row in curve_rows(self)], dtype=np.float64)
-        return Curve(self.strategy, self.seed, dict(zip(_CURVE_COLUMNS, rows.T, strict=True)))
+        """The columns of this run's ``curves.csv`` rows, for the figures (NaN where not evaluated)."""
+        rows = np.array(
+            [[np.nan if cell == "" else float(cell) for cell in row[2:]] for row in curve_rows(self)],
+            dtype=np.float64,
+        ).reshape(-1, len(CSV_COLUMNS) - 2)
+        columns = dict(zip(CSV_COLUMNS[2:], rows.T, strict=True))
+        if not self.evaluations:
+            columns = {key: value for key, value in columns.items() if key not in EVAL_COLUMNS}
+        return Curve(self.strategy, self.seed, columns)
 
     def rollouts_to(self, threshold: float | None) -> float:
         """Rollouts until the reward of the mean first reaches ``threshold`` (inf if never)."""
@@ -205,6 +218,7 @@ def _train_episodic(job: _Job) -> RunResult:
     }
     model = make_trainer(config, strategy, seed, image_interval=options.image_interval, **settings, **params)
     trace = _trace_callback(config["n_rollouts"], first_dump=True)
+    evaluator = evaluation_callback(model, config)
     curve: list[tuple[int, float, int, float]] = []
     previous = [0, 0.0]  # env steps and time when the policy that drew this batch came to be
 
@@ -218,12 +232,13 @@ def _train_episodic(job: _Job) -> RunResult:
         total = options.total_timesteps or config["n_rollouts"] * config["updates"]
         model.learn(
             total,
-            callback=[trace, _FunctionOnRollout(record)],
+            callback=[trace, _FunctionOnRollout(record), *([evaluator] if evaluator else [])],
             log_interval=tb_log_interval(math.ceil(total / model.rollouts_per_update)),
             tb_log_name=f"{strategy}_seed{seed}",
             progress_bar=options.progress_bar,
         )
         curve.append((model.num_timesteps, model.policy_mean_reward(), trace.env_steps, trace.elapsed()))
+        evaluations = final_evaluations(evaluator, config)
         run_dir = _run_dir(model)
         if options.save_model:
             model.save((run_dir or Path(".")) / "model.zip")
@@ -231,7 +246,34 @@ def _train_episodic(job: _Job) -> RunResult:
         model.logger.close()
         if model.get_env() is not None:
             model.get_env().close()
-    return _result(strategy, seed, curve, run_dir)
+    result = _result(strategy, seed, curve, run_dir)
+    result.evaluations = evaluations
+    return result
+
+
+def evaluation_callback(model: Any, config: Mapping[str, Any]) -> Any:
+    """The :class:`trainers.callbacks.EvaluationCallback` of a run on a step env (None elsewhere: the
+    project's parameter-space tasks are scored by their reward)."""
+    from envs.evaluation import is_step_task
+    from trainers.callbacks import EvaluationCallback
+
+    batch_env = getattr(model, "_batch_env", None)
+    if batch_env is None or not is_step_task(batch_env):
+        return None
+    plan = evaluation_plan(config)
+    return EvaluationCallback(plan["every"], plan["n_episodes"], seed=model.seed)
+
+
+def final_evaluations(evaluator: Any, config: Mapping[str, Any]) -> dict[int, tuple[float, float, int]]:
+    """The run's scores by rollouts, the last one over ``evaluation.final_episodes`` episodes."""
+    if evaluator is None:
+        return {}
+    final = evaluation_plan(config)["final_episodes"]
+    if final:
+        if evaluator.evaluations and evaluator.evaluations[-1][0] == evaluator.num_timesteps:
+            evaluator.evaluations.pop()  # the last update's 10-episode score gives way to the final one
+        evaluator.evaluate(final)
+    return {int(t): (e.mean, e.std, e.n_episodes) for t, e in evaluator.evaluations}
 
 
 def _last(trace: Any, rollouts: int) -> int:
@@ -266,6 +308,9 @@ def _train_sb3(job: _Job) -> RunResult:
     total = options.total_timesteps or n_rollouts * config["updates"]
     trace = _trace_callback(n_rollouts, first_dump=True)
     saver = _ModelSaver(options.save_model)
+    from trainers.experiments.baselines import AgentRecord
+
+    record = AgentRecord()
     points = train_agent(
         strategy,
         config["env"]["id"],
@@ -277,10 +322,15 @@ def _train_sb3(job: _Job) -> RunResult:
         params,
         callback=[trace, saver],
         with_env_steps=True,
+        evaluation=evaluation_plan(config),
+        record=record,
     )
     points[0] = (0, initial_mean_reward(config), 0)
-    curve = [(r, value, steps, trace.points[_last(trace, r)][1]) for r, value, steps in points]
-    return _result(strategy, seed, curve, saver.run_dir)
+    seconds = record.seconds or [trace.points[_last(trace, r)][1] for r, _, _ in points]
+    curve = [(r, value, steps, t) for (r, value, steps), t in zip(points, seconds, strict=True)]
+    result = _result(strategy, seed, curve, saver.run_dir)
+    result.evaluations = record.scores
+    return result
 
 
 def _ModelSaver(enabled: bool) -> Any:  # noqa: N802  (a class factory, named like the class)
@@ -407,8 +457,16 @@ def curve_rows(result: RunResult) -> list[list[Any]]:
     steps = result.env_steps or [r for r, _ in result.curve]
     times = result.wall_times or [math.nan] * len(result.curve)
     return [
-        [result.strategy, result.seed, update, rollouts, f"{reward:.10g}", step, f"{wall:.4f}"]
+        [result.strategy, result.seed, update, rollouts, f"{reward:.10g}", step, f"{wall:.4f}",
+         *_eval_cells(result.evaluations.get(int(rollouts)))]
         for update, ((rollouts, reward), step, wall) in enumerate(
             zip(result.curve, steps, times, strict=True)
         )
-    ]
+    ]  # fmt: skip
+
+
+def _eval_cells(evaluation: tuple[float, float, int] | None) -> list[str]:
+    if evaluation is None:
+        return ["", "", ""]
+    mean, std, episodes = evaluation
+    return [f"{mean:.10g}", f"{std:.6g}", str(int(episodes))]

@@ -45,6 +45,8 @@ STATS: dict[str, str] = {
     "seeds": "one line per seed",
 }
 _COLUMNS = ("update", "rollouts", "reward", "env_steps", "wall_time")
+#: Filled only where the policy mean was scored; an empty cell reads as NaN.
+_SCORE_COLUMNS = ("eval_mean", "eval_std", "eval_episodes")
 _LINE_STYLES = ("-", "--", "-.", ":")
 #: Fixed styles of the built-in strategies and agents (matplotlib's tab10 colours); other names get a
 #: colour and line style from a hash of the name, the same in every figure.
@@ -73,6 +75,26 @@ class Curve:
     @property
     def reward(self) -> np.ndarray:
         return self.columns["reward"]
+
+    @property
+    def evaluated(self) -> bool:
+        """True when the policy mean was scored over evaluation episodes (step envs)."""
+        return "eval_mean" in self.columns and bool(np.any(np.isfinite(self.columns["eval_mean"])))
+
+    def scored(self) -> Curve:
+        """This run as its scores: the evaluated points only, their ``reward`` the evaluation mean.
+
+        A step env's ``reward`` column is one training episode of the policy mean (noisy, the batch's
+        own start); its score is ``eval_mean``, which every table and figure then reads. Runs that were
+        never evaluated (the project's parameter-space tasks, whose reward is the score) are returned
+        as they are.
+        """
+        if not self.evaluated:
+            return self
+        keep = np.isfinite(self.columns["eval_mean"])
+        columns = {name: values[keep] for name, values in self.columns.items()}
+        columns["reward"] = columns["eval_mean"]
+        return Curve(self.strategy, self.seed, columns)
 
 
 @dataclass
@@ -121,6 +143,9 @@ def read_curves(path: str | Path) -> list[Curve]:
         columns = {
             name: np.array([float(r[name]) for r in run]) for name in _COLUMNS if _has_column(run, name)
         }
+        for name in _SCORE_COLUMNS:
+            if any(row.get(name) not in (None, "") for row in run):
+                columns[name] = np.array([float(r.get(name) or "nan") for r in run])
         curves.append(Curve(strategy, seed, columns))
     return curves
 
@@ -204,8 +229,10 @@ def _selected(panels: Sequence[Panel], strategies: Sequence[str] | None) -> list
 def _draw_panel(
     axis: Axes, panel: Panel, x: str, stat: str, names: list[str], styles: dict[str, tuple[str, str]]
 ) -> None:
+    curves = [c.scored() for c in panel.curves]
+    evaluated = bool(curves) and all(c.evaluated for c in curves)
     for name in names:
-        runs = [c for c in panel.curves if c.strategy == name]
+        runs = [c for c in curves if c.strategy == name]
         if runs:
             _draw_strategy(
                 axis, runs, x, stat, f"{name} ({len(runs)} seed{'s' * (len(runs) > 1)})", styles[name]
@@ -220,7 +247,8 @@ def _draw_panel(
         axis.axhline(value, color="0.55", linestyle=(0, (1, 2)), linewidth=1.2, label=f"{name} ({value:.4g})")
     single = all(sum(c.strategy == n for c in panel.curves) <= 1 for n in names)
     title = panel.title if single else f"{panel.title}: {STATS[stat]}"  # one run: no statistic to name
-    axis.set(xlabel=X_AXES[x], ylabel="reward of the policy mean", title=title)
+    ylabel = "evaluation return of the policy mean" if evaluated else "reward of the policy mean"
+    axis.set(xlabel=X_AXES[x], ylabel=ylabel, title=title)
     axis.grid(alpha=0.3)
 
 

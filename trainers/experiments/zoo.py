@@ -39,7 +39,7 @@ WRAPPER_KEYS = (
     "common_random_numbers",
 )  # fmt: skip
 #: Keys of a row that configure the trainer and the run.
-RUN_KEYS = ("n_rollouts", "init_std", "episodes", "threshold")
+RUN_KEYS = ("n_rollouts", "init_std", "episodes", "threshold", "evaluation")
 #: Strategy sections a row may have (strategies and the ARS baseline).
 SECTIONS = ("dreps", "ndreps", "reps", "cmaes", "random", "ars")
 _PROBE_STEPS = 200
@@ -119,6 +119,7 @@ def zoo_config(
         "updates": max(1, math.ceil(budget / n_rollouts)) if isinstance(n_rollouts, int) else 1,
         "init_std": merged.pop("init_std", 1.0),
         "threshold": merged.pop("threshold", None),
+        "evaluation": merged.pop("evaluation", None),
         "strategies": {strategy: merged},
     }
     config = validate_config(raw)
