@@ -10,6 +10,7 @@ return it reports is the return training would see for that seed.
 from __future__ import annotations
 
 import os
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,12 +42,15 @@ def record_episode(
     seed: int,
     render: bool = True,
     size: tuple[int, int] | None = None,
+    frames_at: Collection[int] | None = None,
 ) -> EpisodeRecording:
     """Run ``θ`` for one episode from ``reset(seed=seed)``; with ``render``, one frame per state.
 
     :param env: the episodic wrapper whose policy, normaliser and episode cap are used (unchanged).
     :param size: ``(width, height)`` asked of envs that take ``width``/``height`` (MuJoCo); others
         render at their own size.
+    :param frames_at: render only these states (0 = the reset state, k = after step k); drawing a frame
+        costs far more than a physics step, so a film of 100 frames of a 1,000-step episode draws 100.
     """
     theta = np.asarray(theta, dtype=np.float64)
     if theta.shape != (env.policy.n_params,) or not np.all(np.isfinite(theta)):
@@ -54,15 +58,16 @@ def record_episode(
     act = policy_controller(env.policy, theta, env.observation_scale())
     inner = _rendering_copy(env, size) if render else env.inner
     try:
+        wanted = (lambda k: True) if frames_at is None else set(frames_at).__contains__
         obs, _ = inner.reset(seed=int(seed))
-        frames = [_frame(inner)] if render else []
+        frames = [_frame(inner)] if render and wanted(0) else []
         total, steps, done = 0.0, 0, False
         while not done and steps < env.max_steps:
             obs, reward, terminated, truncated, _ = inner.step(act(np.asarray(obs, dtype=np.float64), steps))
             total += float(reward)
             steps += 1
             done = terminated or truncated
-            if render:
+            if render and wanted(steps):
                 frames.append(_frame(inner))
     finally:
         if render:

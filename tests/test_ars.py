@@ -60,3 +60,28 @@ def test_ars_v1_without_observation_normalisation_runs_from_the_same_start() -> 
     v1 = train_agent("ars", PENDULUM, {}, 4, 1, 0, None, params={"normalize_observations": False})
     v2 = train_agent("ars", PENDULUM, {}, 4, 1, 0, None, params={})
     assert v1[0] == v2[0] and [e for e, _ in v1] == [0, 4]
+
+
+def test_ars_is_scored_like_every_method_and_its_numpy_map_is_its_policy() -> None:
+    """Scores on the evaluation seeds (the zero policy's first score is θ = 0's), and the numpy map that
+    scores it fast agrees with ``predict``."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from envs.evaluation import evaluate_theta
+    from trainers.experiments.baselines import AgentRecord, _ars_action, agent_class, ars_linear_controller
+
+    plan = {"n_episodes": 3, "every": 10, "final_episodes": 5}
+    record = AgentRecord()
+    train_agent("ars", PENDULUM, {}, 10, 2, 0, None, params={}, evaluation=plan, record=record)
+    assert sorted(record.scores) == [0, 10, 20] and record.scores[20][2] == 5
+    wrapper = gym.make(PENDULUM).unwrapped
+    wrapper.reset(seed=0)
+    assert record.scores[0][0] == evaluate_theta(wrapper, np.zeros(4), 3, 0).mean
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), norm_reward=False)
+    model = agent_class("ars")("LinearPolicy", venv, seed=0, policy_kwargs={"with_bias": True}, device="cpu")
+    model.learn(1000)
+    linear = ars_linear_controller(model)
+    assert linear is not None
+    for obs in np.random.default_rng(0).normal(size=(20, 3)):
+        normalised = venv.normalize_obs(obs.astype(np.float32))
+        assert np.allclose(linear(normalised), _ars_action(model, venv, obs), atol=1e-5)

@@ -30,3 +30,34 @@ def test_quartiles_among_runs_that_never_reached_are_infinite(bench_zoo: ModuleT
     assert bench_zoo.quartiles([100.0, math.inf, math.inf]) == (math.inf, math.inf, math.inf)
     assert bench_zoo.quartiles([math.inf] * 3) == (math.inf, math.inf, math.inf)
     assert bench_zoo.quartiles([5.0, 6.0, 7.0]) == (5.5, 6.0, 6.5)
+
+
+def test_runs_reaching_count_scores_not_single_lucky_episodes(bench_zoo: ModuleType, tmp_path: Path) -> None:
+    """A one-episode reward over the threshold is a lucky start; only an evaluation mean counts."""
+    import json
+
+    pytest.importorskip("rliable")
+    from trainers.experiments.jobs import CSV_COLUMNS
+
+    folder = tmp_path / "Reacher-v5"
+    folder.mkdir()
+    rows = [  # update, rollouts, one-episode reward, eval mean, eval episodes
+        ("dreps", 0, 0, 0, -2.9, -12.0, 10), ("dreps", 0, 1, 16, -3.0, "", ""),
+        ("dreps", 0, 2, 32, -9.0, -3.5, 100),
+        ("ars", 0, 0, 0, -2.9, -12.0, 10), ("ars", 0, 1, 16, -2.0, "", ""),
+        ("ars", 0, 2, 32, -1.0, -5.0, 100),
+    ]  # fmt: skip
+    lines = [",".join(CSV_COLUMNS)] + [
+        f"{s},{seed},{u},{r},{rew},0,1.0,{m},{'' if m == '' else 1.0},{n}"
+        for s, seed, u, r, rew, m, n in rows
+    ]
+    (folder / "curves.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    meta = {
+        "env": {"id": "dreps_gym/Episodic-v0", "kwargs": {"env_id": "Reacher-v5"}},
+        "n_rollouts": 16, "updates": 2, "threshold": -3.75,
+        "evaluation": {"n_episodes": 10, "every": 32, "final_episodes": 100},
+    }  # fmt: skip
+    (folder / "run.json").write_text(json.dumps(meta), encoding="utf-8")
+    dreps, ars = bench_zoo.env_table(folder)
+    assert "| DREPS | 1 | 32 | 32 | -3.75 | 1/1 | 32 [32, 32] | -3.5 [-3.5, -3.5] |" in dreps
+    assert "| ARS (sb3-contrib) | 1 | 32 | 32 | -3.75 | 0/1 | ∞ [∞, ∞] | -5.0 [-5.0, -5.0] |" in ars

@@ -25,6 +25,7 @@ from typing import Any
 #: Sub-commands defined in their own modules: (name, module with add_arguments/run, one-line help).
 COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("replay", "trainers.experiments.replay", "run a saved model, print its result, write a GIF/MP4/PNG"),
+    ("evaluate", "trainers.experiments.evaluate", "score a saved model's policy mean over many episodes"),
     ("bench", "trainers.experiments.bench.command", "fixed-target benchmark: ERT, runtime ECDFs, COCO/BBOB"),
     ("docs", "trainers.experiments.results_blocks", "copy docs/results/ files into README's results blocks"),
 )
@@ -40,6 +41,7 @@ Commands:
   plot RUN_DIR     re-draw the curves of finished compare or train folders (no re-run)
   validate CONFIG  check a config and print what it would run
   replay MODEL     run a saved policy: print reward and info, film it (GIF/MP4; PNG in 2-D)
+  evaluate MODEL   score a saved policy mean: mean ± std and 95 % interval over 100 evaluation episodes
   bench CONFIG     fixed-target benchmark: ERT and runtime ECDFs per target, COCO/BBOB
   docs             copy the measured figures (docs/results/) into README's and the docs' results blocks
 
@@ -402,12 +404,22 @@ def cmd_train(args: argparse.Namespace) -> int:
         result = _train_one(cfg, name, args, total, log_dir)
         run_dir = Path(result.extra["run_dir"] or log_dir)
         print(
-            f"{name}: final reward of the policy mean {result.final_reward:.6g} after {result.curve[-1][0]} "
-            f"rollouts ({len(result.curve) - 1} updates, seed {args.seed}) in {result.wall_seconds:.1f} s; "
-            f"model saved to {run_dir / 'model.zip'}, curve {run_dir / 'curve.png'}"
+            f"{name}: final reward of the policy mean {result.final_reward:.6g}{_final_score(result)} after "
+            f"{result.curve[-1][0]} rollouts ({len(result.curve) - 1} updates, seed {args.seed}) in "
+            f"{result.wall_seconds:.1f} s; model saved to {run_dir / 'model.zip'}, "
+            f"curve {run_dir / 'curve.png'}"
         )
     print(f"TensorBoard logs in {log_dir}  ->  tensorboard --logdir {args.out}")
     return 0
+
+
+def _final_score(result: Any) -> str:
+    """The last policy's evaluation score, on a step env (its one-episode reward says little there)."""
+    final = result.evaluations.get(int(result.curve[-1][0])) if result.curve else None
+    if final is None:
+        return ""
+    mean, std, episodes = final
+    return f" (one episode; score over {episodes} evaluation episodes {mean:.6g} ± {std:.3g})"
 
 
 def _train_config(args: argparse.Namespace) -> dict[str, Any]:

@@ -19,7 +19,7 @@ torch) only when an agent is built or given parameters to check, so validating a
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -296,11 +296,17 @@ def train_ars(job: AgentJob) -> tuple[Curve, list[int], list[float], Scores]:
         def score() -> float:
             return scorer.evaluate_controller(act)[0]
 
+        def fast(obs: np.ndarray, t: int) -> np.ndarray:
+            return linear(venv.normalize_obs(np.asarray(obs, dtype=np.float32)))
+
         scores: Scores = {}
+        linear: Callable[[np.ndarray], np.ndarray] | None = None
 
         def evaluate(episodes: int, n_episodes: int) -> None:
             if plan is not None and n_episodes:
-                result = evaluate_controller(scorer, act, n_episodes, seed)
+                nonlocal linear
+                linear = ars_linear_controller(model)
+                result = evaluate_controller(scorer, fast if linear is not None else act, n_episodes, seed)
                 scores[episodes] = (result.mean, result.std, result.n_episodes)
 
         started = time.perf_counter()
@@ -325,6 +331,22 @@ def train_ars(job: AgentJob) -> tuple[Curve, list[int], list[float], Scores]:
     finally:
         venv.close()
         scorer.close()
+
+
+def ars_linear_controller(model: Any) -> Callable[[np.ndarray], np.ndarray] | None:
+    """ARS' linear policy as a numpy map ``clip(W·obs + b)`` (None for any other network).
+
+    ``model.predict`` costs about 100 µs a step in torch, several times a MuJoCo step: scoring over 100
+    episodes of 1,000 steps would cost more than ARS' training. The map is the policy's own weights,
+    read at the moment of scoring, and agrees with ``predict`` to float32 rounding (tested).
+    """
+    layers = list(getattr(model.policy, "action_net", ()))
+    if len(layers) != 1 or getattr(model.policy, "squash_output", True):
+        return None
+    weight = layers[0].weight.detach().cpu().numpy().astype(np.float64)
+    bias = layers[0].bias.detach().cpu().numpy().astype(np.float64) if layers[0].bias is not None else 0.0
+    low, high = model.action_space.low.astype(np.float64), model.action_space.high.astype(np.float64)
+    return lambda obs: np.clip(weight @ np.asarray(obs, dtype=np.float64) + bias, low, high)
 
 
 def _ars_action(model: Any, venv: Any, obs: np.ndarray) -> np.ndarray:

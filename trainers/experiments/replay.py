@@ -8,8 +8,9 @@ A learning curve says how good a policy is, not what it does. Replay runs the sa
 * the 2-D task: a PNG of the landscape at the task's scale with its optima, a batch of samples, the
   policy and the clusters DREPS forms from that batch (an inset zooms in when the policy is small);
 * any wrapped Gymnasium env (``dreps_gym/Episodic-v0``, ``dreps_gym/*-linear-v0``): a GIF or MP4 of the
-  policy mean's episode through the env's ``rgb_array`` mode, with the return and episode length, and
-  with ``n_episodes`` the mean and standard deviation over episode seeds ``seed, seed + 1, ...``.
+  policy mean's episode (seed ``seed``) through the env's ``rgb_array`` mode, drawing only the frames the
+  film keeps, with the return and episode length, and with ``n_episodes`` the policy's score over that
+  many evaluation episodes (:mod:`envs.evaluation`): mean, standard deviation and 95 % interval.
 
 Every bottle result is learned on the fast kinematic backend; ``backend="pybullet"`` replays the same
 policy in physics, which is how to see whether it really works.
@@ -26,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from trainers.experiments.video import VIDEO_SUFFIXES, fit_frames, pick_frames, write_png, write_video
+from trainers.experiments.video import VIDEO_SUFFIXES, fit_frames, frame_indices, write_png, write_video
 
 #: The dreps-gym task of a model file, when its id is not stored: told apart by the saved env options,
 #: then by the number of policy parameters.
@@ -70,8 +71,8 @@ def replay(
     :param n_frames, size, fps: the animation's frame count (WAM: 40; Gymnasium: every step), ``(width,
         height)`` (WAM: 160x120; Gymnasium: fit into 320x320) and frame rate (WAM: 10; Gymnasium: the env's
         ``render_fps``, slowed by the thinning so the film runs in real time, at most 50).
-    :param n_episodes: Gymnasium envs: episodes of the policy mean (seeds ``seed``, ``seed + 1``, ...); the
-        first one is filmed.
+    :param n_episodes: Gymnasium envs: evaluation episodes of the policy mean (:mod:`envs.evaluation`,
+        seeds fixed by ``seed``); the filmed episode is the one of seed ``seed``.
     :param summary: also write the policy mean's result as one Markdown line (a README caption) here.
     :returns: ``{"env_id", "env_kwargs", "mean": {reward and info}, "samples": [...], "out", "frames"}``
         plus, for Gymnasium envs, ``"episodes"`` (return and length of each).
@@ -87,7 +88,7 @@ def replay(
     if n_frames is not None:
         n_frames = checks.integer("n_frames", n_frames, 2, 10_000)
     model = EpisodicTrainer.load(model_path)
-    env_id, kwargs = _task_of(model, env_id, backend)
+    env_id, kwargs = task_of(model, env_id, backend)
     what = _Request(_output_path(model_path, out, env_id), n_samples, seed, fps, n_frames, size, n_episodes)
     if env_id in WAM_IDS or env_id in PICTURE_IDS:
         if n_episodes != 1:
@@ -145,6 +146,7 @@ def _replay_gym(
     """A wrapped Gymnasium env: the mean's episodes (the first one filmed) and the samples' returns."""
     import gymnasium as gym
 
+    from envs.evaluation import evaluate_theta
     from envs.recording import record_episode
     from envs.wrappers import EpisodicWrapper
     from trainers.rollouts import importable_id
@@ -160,26 +162,25 @@ def _replay_gym(
         # with the env, load puts the saved observation normaliser back; the rollouts stay here
         model = EpisodicTrainer.load(model_path, env=env, rollout_backend="local")
         wrapper.update_normalizer = False
-        size, seed = what.size or GYM_SIZE, what.seed
-        episodes = [
-            record_episode(wrapper, model.policy.mean, seed + k, render=k == 0, size=size)
-            for k in range(what.n_episodes)
-        ]
-        frames = fit_frames(pick_frames(episodes[0].frames, what.n_frames or GYM_MAX_FRAMES), size)
-        write_video(
-            what.path, frames, what.fps or _real_time_fps(wrapper, len(episodes[0].frames), len(frames))
-        )
-        returns = np.array([e.episode_return for e in episodes])
-        mean_row: dict[str, Any] = {"reward": float(returns.mean()), "length": episodes[0].length}
-        if what.n_episodes > 1:
-            lengths = np.array([e.length for e in episodes])
-            mean_row.update(reward_std=float(returns.std()), length_mean=float(lengths.mean()))
+        size, seed, mean = what.size or GYM_SIZE, what.seed, model.policy.mean
+        # the episode's length first (no drawing), so that only the frames the film keeps are drawn
+        length = record_episode(wrapper, mean, seed, render=False).length
+        keep = frame_indices(length + 1, what.n_frames or GYM_MAX_FRAMES)
+        filmed = record_episode(wrapper, mean, seed, render=True, size=size, frames_at=keep)
+        frames = fit_frames(filmed.frames, size)
+        write_video(what.path, frames, what.fps or _real_time_fps(wrapper, length + 1, len(frames)))
+        mean_row: dict[str, Any] = {"reward": filmed.episode_return, "length": filmed.length}
+        episode_rows = [{"return": filmed.episode_return, "length": filmed.length}]
+        if what.n_episodes > 1:  # scored as every policy is (envs.evaluation), not on the filmed seed
+            score = evaluate_theta(wrapper, mean, what.n_episodes, seed)
+            low, high = score.interval()
+            mean_row.update(reward=score.mean, reward_std=score.std, interval=(low, high))
+            episode_rows = [{"return": float(r)} for r in score.returns]
         samples = model.policy.sample(what.n_samples, np.random.default_rng(seed))
         sample_rows = [
             {"reward": r.episode_return, "length": r.length}
             for r in (record_episode(wrapper, theta, seed, render=False) for theta in samples)
         ]
-        episode_rows = [{"return": e.episode_return, "length": e.length} for e in episodes]
     finally:
         env.close()
     return {
@@ -208,7 +209,7 @@ def _evaluate_rows(
     return {"env_id": env_id, "env_kwargs": kwargs, "mean": rows[0], "samples": rows[1:]}
 
 
-def _task_of(model: Any, env_id: str | None, backend: str | None) -> tuple[str, dict[str, Any]]:
+def task_of(model: Any, env_id: str | None, backend: str | None) -> tuple[str, dict[str, Any]]:
     """The registered env id and ``gym.make`` options of a loaded model (``backend`` overriding the saved
     one). Ids are compared as Gymnasium registered them: ``dreps_gym:dreps_gym/WamBottles-v0`` (the form
     worker processes make) is ``dreps_gym/WamBottles-v0``."""
@@ -255,9 +256,11 @@ def format_result(result: Mapping[str, Any]) -> str:
     episodes = result.get("episodes") or []
     if len(episodes) > 1:
         mean = result["mean"]
+        low, high = mean["interval"]
         lines.append(
-            f"policy mean over {len(episodes)} episodes (seeds {result.get('seed', 0)}..): return "
-            f"{mean['reward']:.4g} ± {mean['reward_std']:.3g} (std), length {mean['length_mean']:.4g}"
+            f"policy mean over {len(episodes)} evaluation episodes (seed {result.get('seed', 0)}): return "
+            f"{mean['reward']:.4g} ± {mean['reward_std']:.3g} (std), 95 % interval of the mean "
+            f"[{low:.4g}, {high:.4g}]"
         )
     lines += [line(f"sample {k}", row) for k, row in enumerate(result["samples"])]
     if result.get("out"):
@@ -271,8 +274,8 @@ def format_summary(result: Mapping[str, Any]) -> str:
     if len(episodes) > 1:
         seed = result.get("seed", 0)
         what = (
-            f"return {mean['reward']:.4g} ± {mean['reward_std']:.3g} (std over {len(episodes)} episodes, "
-            f"seeds {seed}–{seed + len(episodes) - 1}), filmed episode: length {mean['length']}"
+            f"return {mean['reward']:.4g} ± {mean['reward_std']:.3g} (std over {len(episodes)} evaluation "
+            f"episodes of seed {seed}), filmed episode (seed {seed}): length {mean['length']}"
         )
     else:
         what = ", ".join(
@@ -403,8 +406,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--n-episodes",
         type=int,
         default=1,
-        help="Gymnasium envs: episodes of the policy mean (seeds SEED, SEED+1, ...): mean and std of the "
-        "return; the first is filmed",
+        help="Gymnasium envs: score the policy mean over this many evaluation episodes (fixed seeds that "
+        "training never draws): mean, std and 95 %% interval of the return",
     )
     parser.add_argument(
         "--backend",

@@ -18,10 +18,15 @@ VIDEO_SUFFIXES = (".gif", ".mp4")
 
 def pick_frames(frames: Sequence[np.ndarray], n_frames: int | None) -> list[np.ndarray]:
     """At most ``n_frames`` frames, evenly spaced and keeping the first and the last (None: all)."""
-    if n_frames is None or len(frames) <= n_frames:
-        return list(frames)
-    index = np.unique(np.linspace(0, len(frames) - 1, n_frames).round().astype(int))
-    return [frames[k] for k in index]
+    return [frames[k] for k in frame_indices(len(frames), n_frames)]
+
+
+def frame_indices(count: int, n_frames: int | None) -> list[int]:
+    """Which of ``count`` frames :func:`pick_frames` keeps: known before any is drawn, so a film renders
+    only the frames it writes."""
+    if n_frames is None or count <= n_frames:
+        return list(range(count))
+    return [int(k) for k in np.unique(np.linspace(0, count - 1, n_frames).round().astype(int))]
 
 
 def fit_frames(frames: Sequence[np.ndarray], size: tuple[int, int] | None) -> list[np.ndarray]:
