@@ -46,7 +46,7 @@ WRAPPER_KEYS = (
     "common_random_numbers",
 )  # fmt: skip
 #: Keys of a row that configure the trainer and the run.
-RUN_KEYS = ("n_rollouts", "init_std", "episodes", "threshold")
+RUN_KEYS = ("n_rollouts", "init_std", "episodes", "threshold", "evaluation")
 #: Strategy sections a row may have (strategies and the ARS baseline).
 SECTIONS = ("dreps", "ndreps", "reps", "cmaes", "random", "ars")
 _PROBE_STEPS = 200
@@ -138,6 +138,7 @@ def zoo_config(
         "updates": math.ceil(budget / n_rollouts),
         "init_std": merged.pop("init_std", 1.0),
         "threshold": merged.pop("threshold", None),
+        "evaluation": merged.pop("evaluation", None),
         "strategies": {strategy: merged},
     }
     config = validate_config(raw)
