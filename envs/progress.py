@@ -14,9 +14,11 @@ always run on the wrapper's machine).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import time
+import weakref
 from typing import Any
 
 import numpy as np
@@ -32,6 +34,7 @@ class ProgressBoard:
         handle, self.path = tempfile.mkstemp(prefix="dreps_gym_progress_")
         os.close(handle)
         self._slots = np.memmap(self.path, dtype=np.float64, mode="w+", shape=(n, _FIELDS))
+        self._remove = weakref.finalize(self, _remove, self.path)  # also for an env never closed
         self.clear()
 
     def slot(self, index: int) -> ProgressSlot:
@@ -53,8 +56,12 @@ class ProgressBoard:
 
     def close(self) -> None:
         """Remove the file (the workers' mappings end with their processes)."""
-        del self._slots
-        os.unlink(self.path)
+        self._remove()
+
+
+def _remove(path: str) -> None:
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(path)
 
 
 class ProgressSlot:

@@ -521,8 +521,8 @@ def _check_dimension(policy: Policy, obs_dim: int) -> None:
     covariance): 100,000 observations give a linear policy D = 100,001, a 74.5 GiB covariance."""
     if policy.n_params > MAX_DIM:
         raise ValueError(
-            f"the policy has D = {policy.n_params:,} parameters ({obs_dim:,} observations); at most "
-            f"{MAX_DIM:,} are supported"
+            f"the policy has D = {policy.n_params:,} parameters (observation length {obs_dim:,}, action "
+            f"length {policy.act_dim:,}); at most {MAX_DIM:,} are supported"
         )
 
 

@@ -472,7 +472,10 @@ def test_worker_count_timeout_and_dimension_are_bounded() -> None:
             EpisodicWrapper("Pendulum-v1", rollout_timeout=bad)
     wide = _HugeObservationEnv(1.0)
     wide.observation_space = spaces.Box(-np.inf, np.inf, shape=(100_000,), dtype=np.float64)
-    with pytest.raises(ValueError, match=r"D = 100,001 parameters \(100,000 observations\); at most 10,000"):
+    with pytest.raises(
+        ValueError,
+        match=r"D = 100,001 parameters \(observation length 100,000, action length 1\); at most 10,000",
+    ):
         EpisodicWrapper(wide, max_episode_steps=5)
 
 
