@@ -176,3 +176,19 @@ def test_an_env_without_a_time_limit_trains_with_the_flag_its_error_recommends()
     env = gym.make(config["env"]["id"], **config["env"]["kwargs"])
     assert env.unwrapped.max_steps == 30
     env.close()
+
+
+def test_a_config_giving_the_episodic_env_max_episode_steps_is_refused() -> None:
+    """The same trap in a YAML config: the one-step env's own time limit, silently."""
+    from trainers.experiments.config import validate_config
+
+    raw = {
+        "name": "p", "n_rollouts": 10, "updates": 1, "strategies": {"dreps": {}},
+        "env": {"id": "dreps_gym/Episodic-v0", "kwargs": {"env_id": "Pendulum-v1", "max_episode_steps": 50}},
+    }  # fmt: skip
+    with pytest.raises(
+        ConfigError, match=r"env\.kwargs\.max_episode_steps: .*env_kwargs: \{max_episode_steps: N\}"
+    ):
+        validate_config(raw)
+    raw["env"]["kwargs"] = {"env_id": "Pendulum-v1", "env_kwargs": {"max_episode_steps": 50}}
+    assert validate_config(raw)["env"]["kwargs"]["env_kwargs"] == {"max_episode_steps": 50}

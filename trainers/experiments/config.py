@@ -288,6 +288,12 @@ def _check_env_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> None:
         entry = gym.spec(env_id.split(":")[-1] if ":" in env_id else env_id).entry_point
     except gym.error.Error:
         return  # a ``module:id`` whose module registers it on import: checked when it is made
+    if entry == "envs.wrappers:make_episodic" and "max_episode_steps" in kwargs:
+        raise ConfigError(
+            "env.kwargs.max_episode_steps: gym.make would take it as the time limit of the one-step "
+            "episodic env, which its episodes never see; give the underlying env's time limit as "
+            "env.kwargs.env_kwargs: {max_episode_steps: N}"
+        )
     target = _resolve_entry_point(entry)
     if target is None:
         return
