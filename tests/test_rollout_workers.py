@@ -98,3 +98,14 @@ def test_sub_process_workers_of_a_project_task_time_out_too() -> None:
             assert not process.is_alive()
     finally:
         venv.close()
+
+
+def test_train_passes_rollout_timeout_to_the_trainer_which_checks_it(tmp_path: Path, capsys) -> None:
+    from trainers.cli import main
+
+    args = ["train", "--env", "Pendulum-v1", "--episodes", "10", "--out", str(tmp_path)]
+    assert main([*args, "--rollout-timeout", "0"]) == 2
+    assert (
+        capsys.readouterr().err
+        == "dreps-gym: error: rollout_timeout must be a finite number in (0, inf], got 0.0\n"
+    )

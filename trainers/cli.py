@@ -194,7 +194,15 @@ def _rollout_options(parser: argparse.ArgumentParser) -> None:
         help="where a batch's rollouts run: in this process (default), vector: K worker processes, "
         "ray: K Ray actors (RAY_ADDRESS joins a cluster)",
     )
-    parser.add_argument("--rollout-workers", type=int, metavar="K", help="workers of vector/ray (default 2)")
+    parser.add_argument(
+        "--rollout-workers", type=int, metavar="K", help="workers of vector/ray (default 2, at most 128)"
+    )
+    parser.add_argument(
+        "--rollout-timeout",
+        type=float,
+        metavar="SECONDS",
+        help="seconds one θ's rollout may take on a vector/ray worker before it is stopped (default 600)",
+    )
 
 
 def _add_compare(sub: Any) -> None:
@@ -475,6 +483,7 @@ def _train_one(cfg: dict[str, Any], name: str, args: argparse.Namespace, total: 
         image_interval=10,  # the trainer's default: train/policy_image on the 2-D task
         rollout_backend=args.rollout_backend,
         rollout_workers=args.rollout_workers,
+        rollout_timeout=args.rollout_timeout,
     )
     result = run_job(cfg, name, args.seed, str(log_dir), options)
     write_run_folder(cfg, result, Path(result.extra["run_dir"] or log_dir))

@@ -96,6 +96,7 @@ class JobOptions:
     image_interval: int = 0  # train/policy_image every this many updates (2-D tasks; 0: none)
     rollout_backend: str = "local"  # where a batch's rollouts run (the trainer's rollout_backend)
     rollout_workers: int | None = None
+    rollout_timeout: float | None = None  # seconds per θ on a worker (None: the trainer's default)
 
 
 def warm_up() -> None:
@@ -216,6 +217,8 @@ def _train_episodic(job: _Job) -> RunResult:
         "rollout_backend": options.rollout_backend,
         "rollout_workers": options.rollout_workers,
     }
+    if options.rollout_timeout is not None:
+        settings["rollout_timeout"] = options.rollout_timeout
     model = make_trainer(config, strategy, seed, image_interval=options.image_interval, **settings, **params)
     trace = _trace_callback(config["n_rollouts"], first_dump=True)
     evaluator = evaluation_callback(model, config)
