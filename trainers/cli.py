@@ -66,6 +66,8 @@ Config schema (YAML):
   seeds: 50                                   seeds of a comparison (train uses --seed)
   threshold: -11.53                           optional success threshold on the policy mean's reward
   plugins: [my_package.strategies]            optional, modules registering more strategies
+  evaluation: {n_episodes: 10, every: 200, final_episodes: 100}
+                                              optional, step envs: how the policy mean is scored
   strategies: {reps: {epsilon: 0.5}, dreps: {epsilon: 0.5, n_reuse: 400}}
 Unknown or invalid keys are rejected with a message naming the key.
 """

@@ -362,7 +362,8 @@ def summary_markdown(
         f"Wall time of this invocation {elapsed:.1f} s with {jobs} parallel jobs; per run it excludes worker "
         "start-up.",
         "",
-        "| strategy | runs | success | final reward (median [IQR]) | final reward (mean ± std) "
+        f"| strategy | runs | success | final {_what(curves)} (median [IQR]) "
+        f"| final {_what(curves)} (mean ± std) "
         "| median rollouts to threshold | wall time per run (s) |",
         "|---|---|---|---|---|---|---|",
     ]
@@ -373,6 +374,11 @@ def summary_markdown(
     if notes:
         lines += ["", "## resumed", "", *(f"- {note}" for note in notes)]
     return "\n".join([*lines, ""])
+
+
+def _what(curves: Sequence[Curve]) -> str:
+    """What the figures of a folder are: scores on a step env, rewards of the policy mean elsewhere."""
+    return "score" if curves and all(curve.evaluated for curve in curves) else "reward"
 
 
 def _scoring(curves: Sequence[Curve], config: Mapping[str, Any], with_threshold: str, without: str) -> str:
@@ -455,7 +461,7 @@ def headline_markdown(
         f"job{'s' * (jobs != 1)} on {os.cpu_count()} cores; CPU time {cpu:.0f} s (this process and its local "
         "worker processes, start-up included).",
         "",
-        "| strategy | success | final reward, median [IQR] | median rollouts to the threshold "
+        f"| strategy | success | final {_what(curves)}, median [IQR] | median rollouts to the threshold "
         "| wall time per run (s) |",
         "|---|---|---|---|---|",
     ]
