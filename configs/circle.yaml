@@ -27,7 +27,7 @@ strategies:
   # --with-sb3 or --strategy NAME
   cmaes:  {}          # pycma, default population 4 + 3 ln D (popsize: N for N), sigma0 and shape from init_std
   random: {}          # random search from the initial distribution; the mean is the best theta so far
-  ppo:    {}          # SB3 agents: one step = one rollout; see trainers/baselines.py for their settings
+  ppo:    {}          # SB3 agents: one step = one rollout; see trainers/experiments/baselines.py for their settings
   sac:    {}
   td3:    {}
   a2c:    {}

@@ -8,6 +8,7 @@ those inside functions included (a lazy import is still a dependency).
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 from collections.abc import Iterator
 from pathlib import Path
@@ -181,3 +182,35 @@ def test_readme_layout_matches_the_tree() -> None:
     }
     for sub in subpackages:
         assert sub.split("/", 1)[1] + "/" in block, f"README's Layout does not describe {sub}/"
+
+
+#: A repository path a config or a page names: a folder of the tree, then a file with an extension.
+_NAMED_PATH = re.compile(
+    r"(?<![\w/.-])((?:dreps_gym|envs|trainers|benchmarks|tests|configs|docs)/[\w/.-]*\w\.(?:py|ya?ml|md|png|gif|csv))"
+)
+#: Names the pages use as placeholders, not as files of the tree.
+_PLACEHOLDERS = {"configs/x.yaml", "docs/results/gym/zoo/ENV/curves.csv"}
+
+
+def named_paths(text: str) -> set[str]:
+    """The repository paths a text names (``trainers/experiments/baselines.py``, ``configs/x.yaml``)."""
+    return {m.group(1) for m in _NAMED_PATH.finditer(text)} - _PLACEHOLDERS
+
+
+def test_the_path_scanner_reads_config_comments() -> None:
+    comment = "ppo: {}  # see trainers/baselines.py for their settings (docs/cli.md)"
+    assert named_paths(comment) == {"trainers/baselines.py", "docs/cli.md"}
+
+
+def test_every_path_configs_and_pages_name_exists() -> None:
+    """A file moves, its mentions follow: every path a config comment, README or a docs page names is in the
+    tree (a docs page may name it relative to docs/)."""
+    configs = sorted((ROOT / "configs").rglob("*.y*ml"))
+    sources = [*configs, ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    missing = []
+    for source in sources:
+        bases = [ROOT, ROOT / "docs"] if source.parent.name == "docs" else [ROOT]
+        for path in named_paths(source.read_text(encoding="utf-8")):
+            if not any((base / path).exists() for base in bases):
+                missing.append(f"{source.relative_to(ROOT)}: {path}")
+    assert missing == []
