@@ -49,6 +49,7 @@ nav:
   - Command line: cli.md
   - TensorBoard tags: tensorboard.md
   - Benchmarks: benchmarks.md
+  - Results: results.md
   - Architecture: architecture.md
   - API reference:
       - The numerical core: api/core.md
