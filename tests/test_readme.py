@@ -1,15 +1,15 @@
-"""README cannot rot: its Python blocks and its ``python -m dreps_gym`` commands run here, shrunk to tiny
-budgets, the way pycma and COCO execute their docstring examples.
+"""README and the docs pages cannot rot: their Python blocks and their ``python -m dreps_gym`` commands run
+here, shrunk to tiny budgets, the way pycma and COCO execute their docstring examples.
 
 A block preceded by ``<!-- readme-test: skip (reason) -->`` is left out; everything else runs, new blocks
 included. Shrinking: Python blocks get ``total_timesteps`` of one batch and loops of two turns; commands get
 ``--quick --seeds 1 --jobs 1`` (compare), ``--total-timesteps 1`` (train: one batch), ``--quick --jobs 1``
 (bench: one seed, one problem per group, a few updates), and a compare naming no strategy runs REPS and
-DREPS only. The ``python benchmarks/...`` scripts README names (in blocks or inline) are timings, never
-shrinkable to a test: each must exist and parse its options (``--help``). Everything runs in one
-temporary folder, in README order, as a user following it would (so a ``plot`` of an earlier
-``compare`` folder works). Only install lines may be skipped (``<!-- readme-test: skip (install) -->``).
-``replay`` films get 5 frames of 40x30.
+DREPS only. The ``python benchmarks/...`` scripts the pages name (in blocks or inline) are timings, never
+shrinkable to a test: each must exist and parse its options (``--help``). Each page runs in a temporary
+folder of its own, in the page's order, as a user following it would (so a ``plot`` of an earlier
+``compare`` folder works), its Python blocks in one namespace. Only install lines may be skipped
+(``<!-- readme-test: skip (install) -->``). ``replay`` films get 5 frames of 40x30.
 """
 
 from __future__ import annotations
@@ -30,7 +30,10 @@ from trainers.experiments import results_blocks
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-SKIP = re.compile(r"<!--\s*readme-test:\s*skip\b")
+#: The docs pages whose examples run too (the results files under docs/results/ hold no examples).
+DOCS_PAGES = sorted((ROOT / "docs").glob("*.md"))
+#: A skip marker is a line of its own (a page may name the marker in its prose without skipping anything).
+SKIP = re.compile(r"^\s*<!--\s*readme-test:\s*skip\b.*-->\s*$")
 FENCE = re.compile(r"^```(\w*)\s*$")
 TWO_STRATEGIES = ["--strategy", "reps", "--strategy", "dreps"]
 
@@ -109,6 +112,8 @@ def test_the_extractor_honours_the_skip_marker() -> None:
     marker = "<!-- readme-test: skip (needs a GPU) -->"
     text = f"a\n```python\nx = 1\n```\n{marker}\n```bash\npython -m dreps_gym x\n```\n"
     assert readme_blocks(text) == [("python", "x = 1")]
+    named = f"a page may mark a block with `{marker}`\n```python\ny = 2\n```\n"
+    assert readme_blocks(named) == [("python", "y = 2")], "a marker named in prose skips nothing"
     shrunk = shrink_command(["compare", "c.yaml", "--seeds", "50"])
     assert shrunk == [
         "compare",
@@ -127,9 +132,19 @@ def test_the_extractor_honours_the_skip_marker() -> None:
 
 
 def test_readme_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from trainers.cli import main
+    python, commands = page_examples(README)
+    assert python and commands, "README lost its examples"
+    run_examples(README, tmp_path, monkeypatch)
 
-    blocks = readme_blocks(README.read_text(encoding="utf-8"))
+
+@pytest.mark.parametrize("page", DOCS_PAGES, ids=lambda page: page.name)
+def test_docs_examples_run(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    run_examples(page, tmp_path, monkeypatch)
+
+
+def page_examples(page: Path) -> tuple[list[str], list[list[str]]]:
+    """The page's Python blocks and ``python -m dreps_gym`` commands, shrunk."""
+    blocks = readme_blocks(page.read_text(encoding="utf-8"))
     python = [shrink_python(code) for language, code in blocks if language == "python"]
     commands = [
         shrink_command(c)
@@ -137,23 +152,40 @@ def test_readme_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
         if language in ("bash", "sh")
         for c in cli_commands(code)
     ]
-    assert python and commands, "README lost its examples"
-    (tmp_path / "configs").symlink_to(ROOT / "configs")
-    monkeypatch.chdir(tmp_path)
+    return python, commands
+
+
+def run_examples(page: Path, folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Run a page's examples in ``folder``, Python blocks first, then its commands, in the page's order."""
+    python, commands = page_examples(page)
+    (folder / "configs").symlink_to(ROOT / "configs")
+    monkeypatch.chdir(folder)
+    try:
+        _run(page, python, commands)
+    finally:  # a page that started Ray leaves none behind: the next page sizes its own
+        ray = sys.modules.get("ray")
+        if ray is not None and ray.is_initialized():
+            ray.shutdown()
+
+
+def _run(page: Path, python: list[str], commands: list[list[str]]) -> None:
+    from trainers.cli import main
+
     namespace: dict[str, object] = {"__name__": "readme"}
     for code in python:  # one namespace: later blocks use the names of earlier ones, as in a session
-        exec(compile(code, str(README), "exec"), namespace)  # the README's own examples
+        exec(compile(code, str(page), "exec"), namespace)  # the page's own examples
     for args in commands:
         if "ray" in args and "--backend" in args and importlib.util.find_spec("ray") is None:
             continue  # the ray extra is not installed here
         with contextlib.redirect_stdout(io.StringIO()):
             code = _exit_code(main, args)
-        assert code == 0, f"python -m dreps_gym {shlex.join(args)} exited with {code}"
+        assert code == 0, f"{page.name}: python -m dreps_gym {shlex.join(args)} exited with {code}"
 
 
 def test_readme_benchmark_scripts_exist_and_take_their_options() -> None:
-    scripts = sorted(set(re.findall(r"python (benchmarks/\w+\.py)", README.read_text(encoding="utf-8"))))
-    assert scripts, "README names no benchmark script"
+    text = "\n".join(page.read_text(encoding="utf-8") for page in [README, *DOCS_PAGES])
+    scripts = sorted(set(re.findall(r"python (benchmarks/\w+\.py)", text)))
+    assert scripts, "README and the docs name no benchmark script"
     for script in scripts:
         result = subprocess.run(
             [sys.executable, script, "--help"], cwd=ROOT, capture_output=True, text=True, check=False
@@ -174,6 +206,31 @@ def test_readme_and_docs_figures_are_the_results_files() -> None:
     command that writes the file beside it; ``python -m dreps_gym docs`` regenerates the blocks."""
     assert results_blocks.blocks(README.read_text(encoding="utf-8")), "README shows no results file"
     assert results_blocks.problems(ROOT) == []
+
+
+#: The measured figures each page shows, as results blocks of these files (each with its command beside it):
+#: a figure quoted in a page's prose goes stale when its file is re-measured, a block cannot.
+SHOWN = {
+    "README.md": {"compare/multimodal2d/headline.md"},
+    "docs/results.md": {
+        "compare/multimodal2d/headline.md",
+        "compare/bottles/headline.md",
+        *(f"bench/{name}/headline.md" for name in ("robot", "highd", "largescale", "regression", "ablation")),
+        "gym/benchmark.md",
+    },
+    "docs/benchmarks.md": {"speed/core.md", "speed/trainer.md", "speed/wam.md", "gym/rollout_backends.md"},
+    "docs/environments.md": {
+        *(f"watch/{name}.md" for name in ("bottles", "circle", "swimmer")),
+        "backends/summary.md",
+    },
+}
+
+
+def test_each_page_shows_its_figures_as_results_blocks() -> None:
+    for page, files in SHOWN.items():
+        shown = {block.path for block in results_blocks.blocks((ROOT / page).read_text(encoding="utf-8"))}
+        missing = {f"docs/results/{name}" for name in files} - shown
+        assert not missing, f"{page} does not show {sorted(missing)} as results blocks"
 
 
 def test_a_changed_results_file_fails_until_the_page_is_regenerated(tmp_path: Path) -> None:
@@ -243,11 +300,13 @@ def test_prose_may_not_state_a_measured_figure() -> None:
         assert results_blocks.figures_in_prose(text) == [], text
 
 
-def test_only_install_lines_are_skipped() -> None:
-    """Every block of README runs in the tests but install lines (they change the environment)."""
-    lines = README.read_text(encoding="utf-8").splitlines()
+@pytest.mark.parametrize("page", [README, *DOCS_PAGES], ids=lambda page: page.name)
+def test_only_install_lines_are_skipped(page: Path) -> None:
+    """Every block of README and the docs runs in the tests but install lines (they change the
+    environment)."""
+    lines = page.read_text(encoding="utf-8").splitlines()
     for index, line in enumerate(lines):
         if SKIP.search(line):
             end = next(k for k in range(index + 2, len(lines)) if lines[k].startswith("```"))
             code = [c for c in lines[index + 2 : end] if c.strip() and not c.lstrip().startswith("#")]
-            assert all(c.lstrip().startswith("pip ") for c in code), f"README:{index + 1} skips {code}"
+            assert all(c.lstrip().startswith("pip ") for c in code), f"{page.name}:{index + 1} skips {code}"
