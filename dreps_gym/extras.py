@@ -26,6 +26,8 @@ EXTRAS: dict[str, str] = {
     "pybullet": "bullet",
     "pybullet_utils": "bullet",
     "cma": "baselines",
+    "cmaes": "cmaes",
+    "optuna": "tune",
     "joblib": "baselines",
     "ray": "ray",
     "cocoex": "coco",

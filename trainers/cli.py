@@ -220,7 +220,9 @@ def _add_compare(sub: Any) -> None:
         help="local: worker processes of this machine (default; loky is an old name for it); "
         "ray: a Ray cluster (RAY_ADDRESS, else a local Ray)",
     )
-    _strategy_option(compare, "only these strategies of the config")
+    _strategy_option(
+        compare, "only these strategies of the config (a registered one it lacks runs with its defaults)"
+    )
     compare.add_argument("--with-sb3", action="store_true", help="also run the config's SB3 agents (slow)")
     compare.add_argument(
         "--job-timeout", type=float, metavar="S", help="end a run after S seconds and record it as failed"
@@ -371,12 +373,17 @@ def _compare_strategies(
     cfg: dict[str, Any], chosen: list[str] | None, with_sb3: bool, default: list[str]
 ) -> list[str]:
     if chosen:
+        from trainers.strategies import STRATEGIES
+
         names = [_canonical(name) for name in chosen]
-        unknown = [name for name in names if name not in cfg["strategies"]]
+        unknown = [name for name in names if name not in cfg["strategies"] and name not in STRATEGIES]
         if unknown:
             raise ValueError(
-                f"--strategy: {unknown[0]!r} is not in the config ({', '.join(cfg['strategies'])})"
+                f"--strategy: {unknown[0]!r} is neither in the config ({', '.join(cfg['strategies'])}) nor "
+                f"a registered strategy ({', '.join(STRATEGIES)})"
             )
+        for name in names:  # a registry strategy the config lacks runs with its default parameters
+            cfg["strategies"].setdefault(name, {})
         return names
     return list(cfg["strategies"]) if with_sb3 else default
 

@@ -1,7 +1,7 @@
 # Per-env defaults of `python -m dreps_gym train --env ID` (rl-baselines3-zoo's hyperparams shape: one
-# entry per Gymnasium id). Shared keys apply to every strategy; a strategy's own section (dreps, reps,
-# cmaes, random, ars) adds its parameters and may override a shared key. `--params key:value` overrides
-# either. An id missing here gets the fallback rule (docs/gymnasium.md, "Training from the command line").
+# entry per Gymnasium id). Shared keys apply to every strategy; a strategy's own section (dreps, ndreps,
+# reps, cmaes, lra-cma, sep-cma, random, ars) adds its parameters and may override a shared key.
+# `--params key:value` overrides either. An id missing here gets the fallback rule (docs/gymnasium.md, "Training from the command line").
 #
 #   policy                  linear (ARS' linear policy on normalised observations), rbf or dmp (open loop)
 #   normalize_observations  the linear policy's running observation normalisation (ARS V2)

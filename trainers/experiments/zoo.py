@@ -41,7 +41,7 @@ WRAPPER_KEYS = (
 #: Keys of a row that configure the trainer and the run.
 RUN_KEYS = ("n_rollouts", "init_std", "episodes", "threshold")
 #: Strategy sections a row may have (strategies and the ARS baseline).
-SECTIONS = ("dreps", "ndreps", "reps", "cmaes", "random", "ars")
+SECTIONS = ("dreps", "ndreps", "reps", "cmaes", "lra-cma", "sep-cma", "random", "ars")
 _PROBE_STEPS = 200
 
 

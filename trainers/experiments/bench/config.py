@@ -27,7 +27,9 @@ def standard_strategies(
     families: Sequence[str] = ("reps", "ndreps", "dreps"),
 ) -> dict[str, dict[str, Any]]:
     """The standard line-up: the REPS family at each N (reuse ``reuse``·N), pycma with its default
-    population and with population N, pycma-IPOP (when ``cmaes`` supports restarts) and random search."""
+    population and with population N, pycma-IPOP (when ``cmaes`` supports restarts), the ``cmaes``
+    package's LRA-CMA-ES and sep-CMA-ES with their default population and with population N, and random
+    search."""
     specs: dict[str, dict[str, Any]] = {}
     for family in families:
         for n in ns:
@@ -45,6 +47,10 @@ def standard_strategies(
             "n": "default",
             "params": {"restarts": 9, "incpopsize": 2},
         }
+    for name in ("lra-cma", "sep-cma"):
+        specs[f"{name}-default"] = {"strategy": name, "n": "default", "params": {}}
+        for n in ns:
+            specs[f"{name}-N{n}"] = {"strategy": name, "n": n, "params": {}}
     specs["random"] = {"strategy": "random", "n": 10, "params": {}}
     return specs
 

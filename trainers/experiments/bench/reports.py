@@ -318,7 +318,10 @@ def _collapse_table(records: Sequence[RunRecord], order: Sequence[str]) -> list[
 
 
 #: One colour map per strategy family; darker = larger N (in the order of the line-up).
-FAMILY_COLOURS = {"reps": "Blues", "ndreps": "Greens", "dreps": "Reds", "cmaes": "Purples", "random": "Greys"}
+FAMILY_COLOURS = {
+    "reps": "Blues", "ndreps": "Greens", "dreps": "Reds", "cmaes": "Purples", "lra": "Oranges",
+    "sep": "YlOrBr", "random": "Greys",
+}  # fmt: skip
 
 
 def _family(name: str) -> str:
@@ -336,7 +339,8 @@ def _line_style(name: str, names: Sequence[str], plt: Any) -> tuple[Any, str]:
         others = list(dict.fromkeys(_family(n) for n in names if _family(n) not in FAMILY_COLOURS))
         return plt.get_cmap("tab10")(others.index(family) % 10), ("-", "--", "-.", ":")[index % 4]
     shade = 0.45 + 0.5 * index / max(len(members) - 1, 1)
-    style = "--" if family == "cmaes" else ("-", "-.", ":")[index % 3] if len(members) > 4 else "-"
+    dashed = family in ("cmaes", "lra", "sep")  # the CMA-ES families
+    style = "--" if dashed else ("-", "-.", ":")[index % 3] if len(members) > 4 else "-"
     return plt.get_cmap(FAMILY_COLOURS[family])(shade if family != "random" else 0.6), style
 
 

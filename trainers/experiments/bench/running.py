@@ -73,6 +73,10 @@ def build_problem(
     return local_problem(spec)
 
 
+#: Strategies whose population is their ``popsize`` parameter (the spec's ``n`` becomes it).
+POPULATION_STRATEGIES = ("cmaes", "lra-cma", "sep-cma")
+
+
 def _batch_size(spec: Mapping[str, Any], dim: int) -> int:
     n = spec.get("n", 20)
     return default_popsize(dim) if n == "default" else int(n)
@@ -80,8 +84,8 @@ def _batch_size(spec: Mapping[str, Any], dim: int) -> int:
 
 def _make(spec: Mapping[str, Any], problem: Problem, seed: int, n: int) -> Any:
     params = dict(spec.get("params", {}))
-    if spec["strategy"] == "cmaes" and params.get("restarts") is None:
-        params.setdefault("popsize", n)  # today's cmaes takes its population from the first ask
+    if spec["strategy"] in POPULATION_STRATEGIES and params.get("restarts") is None:
+        params.setdefault("popsize", n)  # a CMA-ES fixes its population when it is built
     cov = problem.init_std**2 * np.eye(problem.dim)
     return make_strategy(spec["strategy"], problem.init_mean, cov, seed=seed, **params)
 
