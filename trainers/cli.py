@@ -27,6 +27,11 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("replay", "trainers.experiments.replay", "run a saved model, print its result, write a GIF/MP4/PNG"),
     ("bench", "trainers.experiments.bench.command", "fixed-target benchmark: ERT, runtime ECDFs, COCO/BBOB"),
     ("docs", "trainers.experiments.results_blocks", "copy docs/results/ files into README's results blocks"),
+    (
+        "tune",
+        "trainers.experiments.tune",
+        "an Optuna study of a strategy's hyperparameters on a Gymnasium env",
+    ),
 )
 
 DESCRIPTION = """\
@@ -42,6 +47,7 @@ Commands:
   replay MODEL     run a saved policy: print reward and info, film it (GIF/MP4; PNG in 2-D)
   bench CONFIG     fixed-target benchmark: ERT and runtime ECDFs per target, COCO/BBOB
   docs             copy the measured figures (docs/results/) into README's and the docs' results blocks
+  tune --env ID    an Optuna study of a strategy's hyperparameters (TPE, median pruner, SQLite/journal)
 
 Strategies: {strategies} (case-insensitive).
 
