@@ -47,6 +47,7 @@ nav:
   - Any Gymnasium env: gymnasium.md
   - The trainer: trainer.md
   - Command line: cli.md
+  - Tuning: tuning.md
   - TensorBoard tags: tensorboard.md
   - Benchmarks: benchmarks.md
   - Architecture: architecture.md
