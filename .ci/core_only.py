@@ -63,6 +63,7 @@ def main() -> int:
 
     expect_extra(trainer, "sb3", "from trainers import DREPS")
     expect_extra(lambda: make_strategy("cmaes", np.zeros(2), np.eye(2), seed=0).ask(4), "baselines", "cmaes")
+    expect_extra(lambda: make_strategy("lra-cma", np.zeros(2), np.eye(2), seed=0), "cmaes", "lra-cma")
     expect_extra(lambda: gym.make("dreps_gym/WamBottles-v0"), "bullet", "gym.make WamBottles")
     assert dreps_gym.__version__
     return command_line()

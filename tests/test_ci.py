@@ -120,14 +120,15 @@ def test_the_project_speaks_for_itself() -> None:
 
 
 def test_a_core_only_install_names_each_missing_extra() -> None:
-    """``.ci/core_only.py`` with the extras hidden: the core works; trainer, cmaes and the WAM tasks each
-    raise one ImportError naming their extra (CI runs the same script in a real core-only venv)."""
+    """``.ci/core_only.py`` with the extras hidden: the core works; trainer, cmaes, lra-cma and the WAM
+    tasks each raise one ImportError naming their extra (CI runs the same script in a real core-only
+    venv)."""
     result = subprocess.run(
         [sys.executable, str(ROOT / ".ci" / "core_only.py"), "--simulate"],
         capture_output=True, text=True, check=False, cwd=ROOT,
     )  # fmt: skip
     assert result.returncode == 0, result.stdout + result.stderr
-    assert result.stdout.count("ok ") == 5
+    assert result.stdout.count("ok ") == 6
 
 
 def test_the_theory_is_written_down_in_the_docs() -> None:

@@ -21,6 +21,7 @@ from trainers.strategies import make_strategy
 
 ROOT = Path(__file__).resolve().parents[1]
 NAMES = ("lra-cma", "sep-cma")
+ENV_ID = "Pendulum-v1"
 
 
 def sphere(thetas: np.ndarray) -> np.ndarray:
@@ -130,3 +131,32 @@ def test_a_missing_cmaes_package_names_the_extra(tmp_path: Path) -> None:
         "the lra-cma and sep-cma strategies (the cmaes package): cmaes is not installed; install it with: "
         'pip install "dreps-gym[cmaes]"'
     ), result.stderr
+
+
+def test_the_bench_line_up_and_harness_run_them_at_population_n() -> None:
+    from trainers.experiments.bench.config import standard_strategies
+    from trainers.experiments.bench.running import build_problem, run_one
+
+    specs = standard_strategies(ns=(10,))
+    assert specs["lra-cma-N10"] == {"strategy": "lra-cma", "n": 10, "params": {}}
+    assert specs["sep-cma-default"] == {"strategy": "sep-cma", "n": "default", "params": {}}
+    problem = build_problem({"kind": "function", "function": "sphere", "dim": 2, "init_mean": 3.0})
+    for label in ("lra-cma-N10", "sep-cma-N10"):
+        record, _ = run_one(problem, specs[label], label, 0, 200)
+        assert record.spent == 10 * record.updates > 0  # batches of N = 10
+        assert record.hits_mean[0] is not None  # the first target reached
+
+
+def test_train_env_reads_their_sections_and_compare_runs_them_by_name(tmp_path: Path) -> None:
+    from trainers.cli import _compare_strategies
+    from trainers.experiments.zoo import zoo_config
+
+    table = tmp_path / "table.yml"
+    table.write_text(f"{ENV_ID}:\n  n_rollouts: 10\n  episodes: 30\n  sep-cma: {{popsize: 6}}\n")
+    config, _ = zoo_config(ENV_ID, "sep-cma", table_path=table)
+    assert config["strategies"] == {"sep-cma": {"popsize": 6}}
+    cfg = {"strategies": {"dreps": {}}}
+    assert _compare_strategies(cfg, ["lra-cma", "dreps"], False, ["dreps"]) == ["lra-cma", "dreps"]
+    assert cfg["strategies"] == {"dreps": {}, "lra-cma": {}}  # a registered name runs with its defaults
+    with pytest.raises(ValueError, match="'cma' is neither in the config"):
+        _compare_strategies(cfg, ["cma"], False, ["dreps"])
