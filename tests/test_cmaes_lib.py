@@ -160,3 +160,22 @@ def test_train_env_reads_their_sections_and_compare_runs_them_by_name(tmp_path: 
     assert cfg["strategies"] == {"dreps": {}, "lra-cma": {}}  # a registered name runs with its defaults
     with pytest.raises(ValueError, match="'cma' is neither in the config"):
         _compare_strategies(cfg, ["cma"], False, ["dreps"])
+
+
+def test_a_hand_edited_model_file_is_one_error_naming_the_file_and_the_field(tmp_path: Path) -> None:
+    from hostile_models import arrays_of, members_of, npz, with_data, write_zip
+
+    env = gym.make(MULTIMODAL)
+    path = tmp_path / "model.zip"
+    EpisodicTrainer(env, strategy="lra-cma", seed=0).learn(24).save(path)
+    members = members_of(path)
+    sigma = with_data(members, lambda data: data["strategy"]["state"]["es"].update(sigma=-1.0))
+    arrays = arrays_of(members)
+    arrays["strategy.es.C"] = np.full_like(arrays["strategy.es.C"], np.nan)
+    cases = {
+        "sigma.zip": (sigma, r"sigma\.zip.*es\.sigma must be positive"),
+        "nan.zip": ({**members, "arrays.npz": npz(arrays)}, r"nan\.zip.*strategy\.es\.C"),
+    }
+    for name, (edited, message) in cases.items():
+        with pytest.raises(ValueError, match=message):
+            EpisodicTrainer.load(write_zip(tmp_path / name, edited), env=env)
