@@ -179,3 +179,20 @@ def test_a_hand_edited_model_file_is_one_error_naming_the_file_and_the_field(tmp
     for name, (edited, message) in cases.items():
         with pytest.raises(ValueError, match=message):
             EpisodicTrainer.load(write_zip(tmp_path / name, edited), env=env)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_large_population_keeps_the_policy_the_distribution_cmaes_samples(name: str) -> None:
+    """At popsize 100 in 4-D one sep-CMA update drove entries of C below zero: the policy must be the
+    package's sampling distribution (those entries raised to 1e-8), not C itself."""
+    strategy = make_strategy(name, np.zeros(4), np.eye(4), seed=0, popsize=100)
+    for _ in range(5):
+        thetas = strategy.ask()
+        strategy.tell(thetas, sphere(thetas))
+    es, sigma = strategy._es, strategy._es._sigma
+    if name == "sep-cma":
+        assert np.min(es._C) < 0  # the case this test is about
+        np.testing.assert_allclose(np.diag(strategy.cov), sigma**2 * es._D**2, rtol=1e-12)
+    else:
+        np.testing.assert_allclose(strategy.cov, sigma**2 * (es._B * es._D**2) @ es._B.T, rtol=1e-12)
+    assert np.all(np.linalg.eigvalsh(strategy.cov) > 0)

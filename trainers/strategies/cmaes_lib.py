@@ -149,7 +149,8 @@ class _CmaesPackage(Strategy):
             self._es.tell([(theta, -float(r)) for theta, r in zip(thetas, rewards, strict=True)])
             self._policy = self._current_gaussian()
             self.n_updates += 1
-            self._stopped = bool(self._es.should_stop())
+            with np.errstate(invalid="ignore"):  # sep-CMA's test takes √C, negative entries included
+                self._stopped = bool(self._es.should_stop())
         return {
             "kl": self._policy.kl(old_policy),
             "entropy": self._policy.entropy(),
@@ -163,12 +164,20 @@ class _CmaesPackage(Strategy):
         }
 
     def _current_gaussian(self) -> Gaussian:
-        """The optimiser's distribution N(m, σ² C), made symmetric (sep-CMA: a diagonal Gaussian)."""
+        """The distribution the next ``ask`` samples: N(m, σ² B D² Bᵀ) from the optimiser's own
+        decomposition of C (sep-CMA: N(m, σ² D²), diagonal).
+
+        An update with a large population can leave C with negative entries (sep-CMA) or eigenvalues
+        (CMA); ``cmaes`` samples with them raised to 1e-8, so the policy is built from that decomposition,
+        not from C. The decomposition is the one ``ask`` would compute and cache (CMA rewrites C from
+        it), so computing it here changes no sample.
+        """
         mean = np.asarray(self._es._mean, dtype=np.float64).copy()
         sigma2 = float(self._es._sigma) ** 2
         if not self.full:
-            return Gaussian.diagonal(mean, sigma2 * np.asarray(self._es._C, dtype=np.float64))
-        cov = sigma2 * np.asarray(self._es._C, dtype=np.float64)
+            return Gaussian.diagonal(mean, sigma2 * np.asarray(self._es._eigen_decomposition()) ** 2)
+        basis, scales = self._es._eigen_decomposition()
+        cov = sigma2 * (basis * scales**2) @ basis.T
         return Gaussian(mean, 0.5 * (cov + cov.T))
 
     # ------------------------------------------------------------------ persistence
