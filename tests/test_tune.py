@@ -117,6 +117,7 @@ def test_a_study_refuses_other_settings_and_bad_input_is_one_line(
         ("--storage", storage): f"study '{ENV}-dreps' was made with budget 60; this command has 20",
         ("--strategy", "ppo"): "--strategy: 'ppo' has no search space; choose from dreps, ndreps",
         ("--storage", "nonsense"): "--storage: 'nonsense' is neither an RDB URL",
+        ("--n-jobs", "65"): "--n-jobs: at most 64 trials at once, got 65",
         (
             "--storage",
             "sqlite:////no/such/folder/x.db",

@@ -33,6 +33,8 @@ EVAL_SEEDS = tuple(range(2**31, 2**31 + 10))
 REPORTS = 4
 #: IPOP restarts of a REPS-family trial whose ``restarts`` is on (population doubling per restart).
 RESTARTS_ON = 9
+#: Trials one process runs at once (``--n-jobs``: threads).
+MAX_JOBS = 64
 #: Heartbeat of a trial in an RDB storage (seconds) and how long a silent trial may go before the next
 #: process marks it failed: a killed process's trial stops beating.
 HEARTBEAT_SECONDS = 10
@@ -80,7 +82,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--study", metavar="NAME", help="study name (default: ENV-STRATEGY)")
     parser.add_argument("--n-jobs", type=int, default=1, metavar="K", help="trials run at once (threads)")
-    parser.add_argument("--out", type=Path, default=Path("runs/tune"), help="output folder (runs/tune)")
+    parser.add_argument("--out", type=Path, help="output folder (default: runs/tune/<study name>)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the TPE sampler (default 0)")
     parser.add_argument("--hyperparams", type=Path, metavar="FILE", help="the per-env table to start from")
 
@@ -89,10 +91,11 @@ def run(args: argparse.Namespace) -> int:
     """``dreps-gym tune``: add ``--trials`` trials to the study, write the best row, print a summary."""
     settings = _settings(args)
     optuna = _optuna()
+    name = args.study or f"{args.env}-{args.strategy}"
+    args.out = args.out or Path("runs") / "tune" / name.replace("/", "_")
     args.out.mkdir(parents=True, exist_ok=True)
     args.storage = args.storage or f"sqlite:///{args.out / 'study.db'}"
     storage = make_storage(args.storage)
-    name = args.study or f"{args.env}-{args.strategy}"
     sampler = optuna.samplers.TPESampler(seed=args.seed)
     pruner = optuna.pruners.MedianPruner(n_startup_trials=2, n_warmup_steps=0)
     study = optuna.create_study(
@@ -107,6 +110,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _settings(args: argparse.Namespace) -> dict[str, Any]:
     """The study's settings from the command, each checked (one clear line for a bad one)."""
+    from trainers.arguments import canonical_name
+
+    args.strategy = canonical_name(args.strategy)
     if args.strategy not in SEARCH_SPACE:
         known = ", ".join(SEARCH_SPACE)
         raise ValueError(f"--strategy: {args.strategy!r} has no search space; choose from {known}")
@@ -114,6 +120,8 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
                                    ("--n-jobs", args.n_jobs, 1), ("--seed", args.seed, 0)):  # fmt: skip
         if value < minimum:
             raise ValueError(f"{option}: must be >= {minimum}, got {value}")
+    if args.n_jobs > MAX_JOBS:
+        raise ValueError(f"--n-jobs: at most {MAX_JOBS} trials at once, got {args.n_jobs}")
     from trainers.experiments.zoo import check_step_env
 
     check_step_env(args.env)
@@ -321,8 +329,8 @@ def check_settings(study: Any, settings: Mapping[str, Any]) -> None:
 
 # ---------------------------------------------------------------------------------------------- output
 def _print_trial(study: Any, trial: Any) -> None:
-    value = "pruned" if trial.value is None else f"{trial.value:.6g}"
-    print(f"trial {trial.number}: {trial.state.name.lower()} {value} {trial.params}", flush=True)
+    value = "" if trial.value is None else f" {trial.value:.6g}"
+    print(f"trial {trial.number}: {trial.state.name.lower()}{value} {trial.params}", flush=True)
 
 
 def best_row(
