@@ -29,6 +29,16 @@ def check_population(n: object) -> int:
     return check_count(n, "n", 1, MAX_POPULATION)
 
 
+def check_fixed_population(n: object, batch_size: int, who: str) -> None:
+    """The ``n`` of ``ask(n)`` of a strategy whose population is fixed (a CMA-ES): None or ``batch_size``."""
+    if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer))):
+        raise ValueError(f"n must be an integer ({who}'s batch_size, {batch_size}), got {n!r}")
+    if n is not None and int(n) != batch_size:
+        raise ValueError(
+            f"n={n}: {who} asks for populations of {batch_size} (its batch_size; set popsize= to change it)"
+        )
+
+
 #: ``bit_generator.state`` of a ``PCG64`` generator: the key, and the bound of each integer in it.
 _PCG64_BOUNDS = {"state": 2**128, "inc": 2**128}
 

@@ -30,7 +30,7 @@ from dreps_gym import Gaussian
 from dreps_gym.extras import require
 from dreps_gym.limits import MAX_INCPOPSIZE, MAX_POPULATION, MAX_RESTARTS, grown
 from dreps_gym.validation import check_count, check_positive, check_samples
-from trainers.strategies.base import Strategy, StrategyState
+from trainers.strategies.base import Strategy, StrategyState, check_fixed_population
 
 #: Options the strategy sets itself; users change them through the strategy's own parameters.
 _RESERVED_OPTIONS = {"popsize": "popsize", "randn": "seed", "seed": "seed", "CMA_stds": "the initial cov"}
@@ -185,13 +185,7 @@ class CMAES(Strategy):
     # ------------------------------------------------------------------ ask / tell
     def ask(self, n: int | None = None) -> np.ndarray:
         """``batch_size`` samples; ``n`` may be given but must equal it (pycma's population is fixed)."""
-        if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer))):
-            raise ValueError(f"n must be an integer (CMA-ES's batch_size, {self.batch_size}), got {n!r}")
-        if n is not None and int(n) != self.batch_size:
-            raise ValueError(
-                f"n={n}: CMA-ES asks for populations of {self.batch_size} (its batch_size; "
-                "set popsize= to change it)"
-            )
+        check_fixed_population(n, self.batch_size, "CMA-ES")
         if self._stopped:
             self._pending = self._policy.sample(self.batch_size, self._rng)
         else:

@@ -32,7 +32,7 @@ from dreps_gym import Gaussian
 from dreps_gym.extras import require
 from dreps_gym.limits import MAX_POPULATION
 from dreps_gym.validation import check_count, check_positive, check_samples
-from trainers.strategies.base import Strategy, StrategyState
+from trainers.strategies.base import Strategy, StrategyState, check_fixed_population
 
 #: Float fields of a ``cmaes`` object that an update changes: name in the object -> (name in the saved
 #: arrays, whether only ``lr_adapt`` has it). ``_B``/``_D`` are the eigendecomposition CMA caches
@@ -121,13 +121,7 @@ class _CmaesPackage(Strategy):
     # ------------------------------------------------------------------ ask / tell
     def ask(self, n: int | None = None) -> np.ndarray:
         """``batch_size`` samples; ``n`` may be given but must equal it (the population is fixed)."""
-        if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer))):
-            raise ValueError(f"n must be an integer ({self.name}'s batch_size, {self.batch_size}), got {n!r}")
-        if n is not None and int(n) != self.batch_size:
-            raise ValueError(
-                f"n={n}: {self.name} asks for populations of {self.batch_size} (its batch_size; set "
-                "popsize= to change it)"
-            )
+        check_fixed_population(n, self.batch_size, self.name)
         if self._stopped:
             self._pending = self._policy.sample(self.batch_size, self._rng)
         else:
