@@ -39,6 +39,19 @@ def check_fixed_population(n: object, batch_size: int, who: str) -> None:
         )
 
 
+def cma_info(new: Gaussian, old: Gaussian, sigma: float, rewards: np.ndarray, best: float) -> dict[str, Any]:
+    """The ``tell`` info keys a CMA-ES reports (pycma's and the ``cmaes`` package's alike)."""
+    return {
+        "kl": new.kl(old),
+        "entropy": new.entropy(),
+        "sigma": float(sigma),
+        "guard": "none",
+        "reward_mean": float(rewards.mean()),
+        "reward_max": float(rewards.max()),
+        "best_reward": best,
+    }
+
+
 #: ``bit_generator.state`` of a ``PCG64`` generator: the key, and the bound of each integer in it.
 _PCG64_BOUNDS = {"state": 2**128, "inc": 2**128}
 

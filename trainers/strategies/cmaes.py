@@ -30,7 +30,7 @@ from dreps_gym import Gaussian
 from dreps_gym.extras import require
 from dreps_gym.limits import MAX_INCPOPSIZE, MAX_POPULATION, MAX_RESTARTS, grown
 from dreps_gym.validation import check_count, check_positive, check_samples
-from trainers.strategies.base import Strategy, StrategyState, check_fixed_population
+from trainers.strategies.base import Strategy, StrategyState, check_fixed_population, cma_info
 
 #: Options the strategy sets itself; users change them through the strategy's own parameters.
 _RESERVED_OPTIONS = {"popsize": "popsize", "randn": "seed", "seed": "seed", "CMA_stds": "the initial cov"}
@@ -208,13 +208,7 @@ class CMAES(Strategy):
             self.n_updates += 1
             self._after_tell()
         return {
-            "kl": self._policy.kl(old_policy),
-            "entropy": self._policy.entropy(),
-            "sigma": float(self._es.sigma),
-            "guard": "none",
-            "reward_mean": float(rewards.mean()),
-            "reward_max": float(rewards.max()),
-            "best_reward": self.best_reward,
+            **cma_info(self._policy, old_policy, self._es.sigma, rewards, self.best_reward),
             "stop": dict(self._stop) if self._restart > restarts or self._stopped else {},
             "stopped": self._stopped,
             "restart": self._restart,

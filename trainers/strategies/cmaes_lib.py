@@ -32,7 +32,7 @@ from dreps_gym import Gaussian
 from dreps_gym.extras import require
 from dreps_gym.limits import MAX_POPULATION
 from dreps_gym.validation import check_count, check_positive, check_samples
-from trainers.strategies.base import Strategy, StrategyState, check_fixed_population
+from trainers.strategies.base import Strategy, StrategyState, check_fixed_population, cma_info
 
 #: Float fields of a ``cmaes`` object that an update changes: name in the object -> (name in the saved
 #: arrays, whether only ``lr_adapt`` has it). ``_B``/``_D`` are the eigendecomposition CMA caches
@@ -145,17 +145,8 @@ class _CmaesPackage(Strategy):
             self.n_updates += 1
             with np.errstate(invalid="ignore"):  # sep-CMA's test takes √C, negative entries included
                 self._stopped = bool(self._es.should_stop())
-        return {
-            "kl": self._policy.kl(old_policy),
-            "entropy": self._policy.entropy(),
-            "sigma": float(self._es._sigma),
-            "guard": "none",
-            "reward_mean": float(rewards.mean()),
-            "reward_max": float(rewards.max()),
-            "best_reward": self.best_reward,
-            "stopped": self._stopped,
-            "popsize": len(thetas),
-        }
+        info = cma_info(self._policy, old_policy, self._es._sigma, rewards, self.best_reward)
+        return {**info, "stopped": self._stopped, "popsize": len(thetas)}
 
     def _current_gaussian(self) -> Gaussian:
         """The distribution the next ``ask`` samples: N(m, σ² B D² Bᵀ) from the optimiser's own
