@@ -68,6 +68,9 @@ def test_the_best_row_trains_unchanged_and_a_rerun_goes_on(
     assert main(tune_command(out, trials=1)[3:]) == 0
     study = load(f"sqlite:///{out / 'study.db'}")
     assert len(study.trials) == 3
+    for trial in study.trials:  # the pruner compares points 1-4 of every trial, whatever its batch size
+        assert set(trial.intermediate_values) <= {1, 2, 3, 4}
+        assert trial.state.name == "PRUNED" or set(trial.intermediate_values) == {1, 2, 3, 4}
     best = study.best_trial.params
     config, source = zoo_config(ENV, "dreps", table_path=out / "hyperparams.yml")
     assert source == "table" and config["total_timesteps"] == 20
@@ -84,7 +87,7 @@ def test_the_best_row_trains_unchanged_and_a_rerun_goes_on(
 def test_a_killed_process_loses_only_its_running_trial(tmp_path: Path) -> None:
     out = tmp_path / "out"
     storage = f"sqlite:///{out / 'study.db'}"
-    command = tune_command(out, trials=20, budget=200)
+    command = tune_command(out, trials=20, budget=100)
     process = subprocess.Popen(command, env=ENV_VARS, cwd=tmp_path, stdout=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:  # wait for a finished trial and a running one
@@ -99,7 +102,7 @@ def test_a_killed_process_loses_only_its_running_trial(tmp_path: Path) -> None:
     killed = [t.number for t in before if t.state.name == "RUNNING"]
     finished = [t.number for t in before if t.state.name in ("COMPLETE", "PRUNED")]
     assert len(killed) == 1 and finished, states(load(storage))
-    assert main(tune_command(out, trials=1, budget=200)[3:]) == 0  # the same command, run again
+    assert main(tune_command(out, trials=1, budget=100)[3:]) == 0  # the same command, run again
     after = {t.number: t.state.name for t in load(storage).trials}
     assert after[killed[0]] in ("RUNNING", "FAIL")  # never counted as a result
     assert all(after[n] in ("COMPLETE", "PRUNED") for n in finished)

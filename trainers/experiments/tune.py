@@ -244,11 +244,10 @@ class Objective:
             score = math.nan
             for k in range(1, REPORTS + 1):
                 target = math.ceil(self.budget * k / REPORTS)
-                if model.num_timesteps >= target:
-                    continue  # a batch larger than a chunk already went past this point
-                model.learn(target - model.num_timesteps, reset_num_timesteps=model.num_timesteps == 0)
-                score = evaluation_score(model)
-                self._report(trial, score, model.num_timesteps)
+                if model.num_timesteps < target:  # else a batch larger than a chunk went past this point
+                    model.learn(target - model.num_timesteps, reset_num_timesteps=model.num_timesteps == 0)
+                    score = evaluation_score(model)
+                self._report(trial, score, k)
             return score
         finally:
             model.get_env().close()
@@ -261,17 +260,19 @@ class Objective:
         result = run_job(config, "ars", trial.number, None, JobOptions(total_timesteps=self.budget))
         last = len(result.curve) - 1
         points = [result.curve[math.ceil(last * k / REPORTS)] for k in range(1, REPORTS + 1)]
-        for rollouts, score in points:
-            trial.report(float(score), int(rollouts))
+        for k, (_, score) in enumerate(points, start=1):
+            trial.report(float(score), k)
         return float(points[-1][1])
 
     @staticmethod
     def _report(trial: Any, score: float, step: int) -> None:
+        """Report the score at point ``step`` of :data:`REPORTS` (the same points in every trial, whatever
+        its batch size, so the median pruner compares like with like); stop the trial if it says so."""
         import optuna
 
         trial.report(score, step)
         if trial.should_prune():
-            raise optuna.TrialPruned(f"pruned at {step} episodes with {score:.6g}")
+            raise optuna.TrialPruned(f"pruned at point {step} of {REPORTS} with {score:.6g}")
 
 
 # ---------------------------------------------------------------------------------------------- storage
