@@ -99,11 +99,15 @@ def test_hand_edited_state_is_refused_naming_the_field() -> None:
         fresh = make_strategy("lra-cma", np.full(5, 3.0), np.eye(5), seed=0)
         with pytest.raises(ValueError, match=message):
             fresh.set_state(edited, edited_arrays)
+    with pytest.raises(ValueError, match="the saved policy has dimension 5, this one 3"):
+        make_strategy("lra-cma", np.zeros(3), np.eye(3), seed=0).set_state(data, arrays)
 
 
 def test_bad_parameters_and_populations_are_one_clear_error() -> None:
-    with pytest.raises(ValueError, match=r"popsize must be an integer in \[2, 100,000\]"):
-        make_strategy("lra-cma", np.zeros(2), np.eye(2), popsize=1)
+    with pytest.raises(ValueError, match=r"popsize must be an integer in \[4, 100,000\]"):
+        make_strategy("lra-cma", np.zeros(2), np.eye(2), popsize=3)  # 3: the package divided by zero
+    with pytest.raises(ValueError, match="sep-cma needs at least 2 parameters"):
+        make_strategy("sep-cma", np.zeros(1), np.eye(1))  # the package's assert, before
     with pytest.raises(ValueError, match=r"unknown parameter.*'sep-cma': restarts"):
         make_strategy("sep-cma", np.zeros(2), np.eye(2), restarts=2)
     strategy = make_strategy("sep-cma", np.zeros(2), np.eye(2), popsize=6)

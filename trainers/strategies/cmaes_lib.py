@@ -49,6 +49,10 @@ _CACHE = {"_B": "B", "_D": "D"}
 _FIELDS = frozenset(_ARRAYS.values()) | frozenset(_CACHE.values())
 
 
+#: The smallest population: with fewer than 4 the package's rank-μ learning rate is 0.
+MIN_POPSIZE = 4
+
+
 class _Normal:
     """``randn(n)`` for ``cmaes``, drawing from the strategy's numpy ``Generator``."""
 
@@ -92,8 +96,10 @@ class _CmaesPackage(Strategy):
         unknown = sorted(set(params) - set(self.defaults))
         if unknown:
             raise ValueError(f"unknown parameter(s) for strategy {self.name!r}: {', '.join(unknown)}")
-        if params["popsize"] is not None:
-            params["popsize"] = check_count(params["popsize"], "popsize", 2, MAX_POPULATION)
+        if params["popsize"] is not None:  # below 4 the rank-μ rate is 0 and cmaes divides by it
+            params["popsize"] = check_count(params["popsize"], "popsize", MIN_POPSIZE, MAX_POPULATION)
+        if not self.full and self.dim < 2:
+            raise ValueError(f"{self.name} needs at least 2 parameters (the cmaes package's SepCMA), got 1")
         return params
 
     def _make_es(self) -> Any:
@@ -197,7 +203,10 @@ class _CmaesPackage(Strategy):
         unexpected = sorted(set(arrays) - {"mean", "cov", "pending"} - {f"es.{k}" for k in _FIELDS})
         if unexpected:
             raise ValueError(f"{self.name} state: unexpected array(s) {unexpected}")
+        dim = len(self._shape0)
         super().set_state(data, arrays)
+        if self.dim != dim:
+            raise ValueError(f"{self.name} state: the saved policy has dimension {self.dim}, this one {dim}")
         self.params = self._validate({**self.defaults, **data.get("params", {})})
         saved_policy = self._policy
         self._sigma0 = check_positive(_finite(state.get("sigma0"), "es.sigma0"), "es.sigma0")
