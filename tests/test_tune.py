@@ -26,7 +26,7 @@ def tune_command(out: Path, *extra: str, trials: int = 2, budget: int = 20) -> l
     """The command line; ``[3:]`` of it is ``main``'s argv."""
     return [
         sys.executable, "-m", "dreps_gym", "tune", "--env", ENV, "--strategy", "dreps",
-        "--trials", str(trials), "--budget", str(budget), "--out", str(out), *extra,
+        "--trials", str(trials), "--budget", str(budget), "--out", str(out), "--final-episodes", "10", *extra,
     ]  # fmt: skip
 
 
@@ -57,6 +57,7 @@ def test_two_concurrent_processes_add_their_trials_to_one_study(kind: str, tmp_p
     assert sorted(t.number for t in study.trials) == [0, 1, 2, 3]  # none lost, none twice
     assert all(state in ("COMPLETE", "PRUNED") for state in states(study))
     assert study.user_attrs["budget"] == 20 and study.user_attrs["strategy"] == "dreps"
+    assert study.user_attrs["final_episodes"] == 10
 
 
 def test_the_best_row_trains_unchanged_and_a_rerun_goes_on(
@@ -121,6 +122,7 @@ def test_a_study_refuses_other_settings_and_bad_input_is_one_line(
         ("--strategy", "ppo"): "--strategy: 'ppo' has no search space; choose from dreps, ndreps",
         ("--storage", "nonsense"): "--storage: 'nonsense' is neither an RDB URL",
         ("--n-jobs", "65"): "--n-jobs: at most 64 trials at once, got 65",
+        ("--final-episodes", "0"): "--final-episodes: must be >= 1, got 0",
         (
             "--storage",
             "sqlite:////no/such/folder/x.db",

@@ -3,15 +3,16 @@
 Each trial trains the strategy with ``train --env``'s config (:func:`trainers.experiments.zoo.zoo_config`,
 its row overridden by the trial's values) for ``--budget`` episodes, in :data:`REPORTS` chunks; after each
 chunk the policy mean's evaluation score is reported to Optuna's median pruner, which may end the trial
-there. The objective is the last score. Scores are measured on the fixed evaluation episode seeds
-:data:`EVAL_SEEDS`, which lie above every seed a training batch can draw (the wrapper draws them below
-2³¹ - 1), so no trial is scored on an episode it trained on.
+there. The objective is the last score, over ``--final-episodes`` episodes. Scores follow the project's
+evaluation protocol (:mod:`envs.evaluation`): episodes on seeds above every seed a training batch can
+draw, here those of :data:`TUNE_EVAL_SEED` for every trial, so no trial is scored on an episode it
+trained on and all are scored on the same ones.
 
 The study lives in an Optuna storage (default ``sqlite:///OUT/study.db``; any RDB URL; ``journal:PATH`` or
 a ``.log`` path for Optuna's journal file), so several ``tune`` processes on one storage and study name add
 their trials to one study, and a killed process loses only the trial it was running. The study's settings
-(env, budget, strategy, search space) are its user attributes: a command whose settings differ is
-refused, naming the difference. The best trial so far is written as a row of the per-env table,
+(env, budget, strategy, search space, final episodes) are its user attributes: a command whose settings
+differ is refused, naming the difference. The best trial so far is written as a row of the per-env table,
 ``OUT/hyperparams.yml``, which ``train --env ID --hyperparams OUT/hyperparams.yml`` reads as it is.
 
 The search space of every strategy is :data:`SEARCH_SPACE` (documented in ``docs/tuning.md``).
@@ -23,16 +24,20 @@ import argparse
 import math
 import sys
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-#: Evaluation episode seeds: above the training batches' range [0, 2³¹ - 1), so disjoint from them.
-EVAL_SEEDS = tuple(range(2**31, 2**31 + 10))
+#: The run seed whose evaluation seeds (``envs.evaluation.evaluation_seeds``) score every trial: the same
+#: episodes for all trials, above every training seed, and not those of runs seeded 0, 1, 2, ... that
+#: later report the tuned settings.
+TUNE_EVAL_SEED = 1_000_003
 #: Points per trial at which the score is reported to the pruner (the last one is the objective).
 REPORTS = 4
 #: IPOP restarts of a REPS-family trial whose ``restarts`` is on (population doubling per restart).
 RESTARTS_ON = 9
+#: Evaluation episodes of a final score (``--final-episodes``), as a config's ``evaluation.final_episodes``.
+MAX_FINAL_EPISODES = 10_000
 #: Trials one process runs at once (``--n-jobs``: threads).
 MAX_JOBS = 64
 #: Heartbeat of a trial in an RDB storage (seconds) and how long a silent trial may go before the next
@@ -85,6 +90,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="output folder (default: runs/tune/<study name>)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the TPE sampler (default 0)")
     parser.add_argument("--hyperparams", type=Path, metavar="FILE", help="the per-env table to start from")
+    parser.add_argument(
+        "--final-episodes",
+        type=int,
+        metavar="E",
+        help="evaluation episodes of a trial's final score, the objective (default: the evaluation "
+        "protocol's final score, 100)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -103,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         load_if_exists=True,
     )  # fmt: skip
     check_settings(study, settings)
-    objective = Objective(args.env, args.strategy, args.budget, args.hyperparams)
+    objective = Objective(args.env, args.strategy, args.budget, args.hyperparams, args.final_episodes)
     study.optimize(objective, n_trials=args.trials, n_jobs=args.n_jobs, callbacks=[_print_trial])
     return _report(study, args, name)
 
@@ -116,10 +128,16 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
     if args.strategy not in SEARCH_SPACE:
         known = ", ".join(SEARCH_SPACE)
         raise ValueError(f"--strategy: {args.strategy!r} has no search space; choose from {known}")
+    from envs.evaluation import N_FINAL_EPISODES
+
+    args.final_episodes = N_FINAL_EPISODES if args.final_episodes is None else args.final_episodes
     for option, value, minimum in (("--trials", args.trials, 1), ("--budget", args.budget, 1),
-                                   ("--n-jobs", args.n_jobs, 1), ("--seed", args.seed, 0)):  # fmt: skip
+                                   ("--n-jobs", args.n_jobs, 1), ("--seed", args.seed, 0),
+                                   ("--final-episodes", args.final_episodes, 1)):  # fmt: skip
         if value < minimum:
             raise ValueError(f"{option}: must be >= {minimum}, got {value}")
+    if args.final_episodes > MAX_FINAL_EPISODES:
+        raise ValueError(f"--final-episodes: at most {MAX_FINAL_EPISODES:,}, got {args.final_episodes}")
     if args.n_jobs > MAX_JOBS:
         raise ValueError(f"--n-jobs: at most {MAX_JOBS} trials at once, got {args.n_jobs}")
     from trainers.experiments.zoo import check_step_env
@@ -127,7 +145,8 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
     check_step_env(args.env)
     check_space(args.strategy, SEARCH_SPACE[args.strategy])
     space = space_text(args.strategy)
-    return {"env": args.env, "budget": args.budget, "strategy": args.strategy, "space": space}
+    return {"env": args.env, "budget": args.budget, "strategy": args.strategy, "space": space,
+            "final_episodes": args.final_episodes}  # fmt: skip
 
 
 def _optuna() -> Any:
@@ -206,26 +225,25 @@ def overrides(strategy: str, values: Mapping[str, Any]) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------------- a trial
-def evaluation_score(model: Any, seeds: Sequence[int] = EVAL_SEEDS) -> float:
-    """The mean return of ``model``'s policy mean over one episode per evaluation seed.
+def evaluation_score(model: Any, n_episodes: int) -> float:
+    """The mean return of ``model``'s policy mean over ``n_episodes`` evaluation episodes.
 
-    The episodes run on the model's own episodic wrapper (its policy, observation normaliser and episode
-    cap, none of them changed), from ``reset(seed=s)`` of the underlying env.
+    The project's evaluation protocol (``envs.evaluation``): episodes on seeds training never draws, the
+    observation normaliser frozen, the training stream untouched; the seeds are those of
+    :data:`TUNE_EVAL_SEED`, the same for every trial.
     """
-    from envs.recording import record_episode
+    from envs.evaluation import evaluate_theta
 
     wrapper = model.get_env().envs[0].unwrapped
-    returns = [
-        record_episode(wrapper, model.strategy.mean, int(s), render=False).episode_return for s in seeds
-    ]
-    return float(sum(returns) / len(returns))
+    return evaluate_theta(wrapper, model.strategy.mean, n_episodes, TUNE_EVAL_SEED).mean
 
 
 class Objective:
     """One trial: train with the trial's values in :data:`REPORTS` chunks, report each score, prune."""
 
-    def __init__(self, env_id: str, strategy: str, budget: int, table: Path | None) -> None:
+    def __init__(self, env_id: str, strategy: str, budget: int, table: Path | None, final: int) -> None:
         self.env_id, self.strategy, self.budget, self.table = env_id, strategy, budget, table
+        self.final_episodes = final
 
     def config(self, values: Mapping[str, Any]) -> dict[str, Any]:
         from trainers.experiments.zoo import zoo_config
@@ -234,6 +252,8 @@ class Objective:
         return zoo_config(self.env_id, self.strategy, self.budget, params, self.table)[0]
 
     def __call__(self, trial: Any) -> float:
+        from envs.evaluation import N_EVAL_EPISODES
+
         config = self.config(suggest(trial, self.strategy))
         if self.strategy == "ars":
             return self._ars(trial, config)
@@ -244,25 +264,33 @@ class Objective:
             score = math.nan
             for k in range(1, REPORTS + 1):
                 target = math.ceil(self.budget * k / REPORTS)
-                if model.num_timesteps < target:  # else a batch larger than a chunk went past this point
+                learned = model.num_timesteps < target  # else a batch larger than a chunk went past it
+                if learned:
                     model.learn(target - model.num_timesteps, reset_num_timesteps=model.num_timesteps == 0)
-                    score = evaluation_score(model)
+                if k == REPORTS:
+                    score = evaluation_score(model, self.final_episodes)
+                elif learned:
+                    score = evaluation_score(model, N_EVAL_EPISODES)  # the protocol's during training
                 self._report(trial, score, k)
             return score
         finally:
             model.get_env().close()
 
-    def _ars(self, trial: Any, config: Mapping[str, Any]) -> float:
-        """ARS (an SB3 agent): one whole run; its curve (scored by the run on fresh episodes) is reported
-        afterwards, so the pruner learns from it, and its last point is the objective."""
+    def _ars(self, trial: Any, config: dict[str, Any]) -> float:
+        """ARS (an SB3 agent): one whole run, scored by the run's own evaluations (the protocol's, on
+        the seeds of its run seed); they are reported afterwards, so the pruner learns from them, and
+        the last, over the final episodes, is the objective."""
         from trainers.experiments.jobs import JobOptions, run_job
 
+        config["evaluation"] = {**config["evaluation"], "final_episodes": self.final_episodes}
         result = run_job(config, "ars", trial.number, None, JobOptions(total_timesteps=self.budget))
-        last = len(result.curve) - 1
-        points = [result.curve[math.ceil(last * k / REPORTS)] for k in range(1, REPORTS + 1)]
-        for k, (_, score) in enumerate(points, start=1):
+        scores = [result.evaluations[k][0] for k in sorted(result.evaluations)]
+        if not scores:
+            raise ValueError(f"ars on {self.env_id}: the run reported no evaluation")
+        points = [scores[math.ceil((len(scores) - 1) * k / REPORTS)] for k in range(1, REPORTS + 1)]
+        for k, score in enumerate(points, start=1):
             trial.report(float(score), k)
-        return float(points[-1][1])
+        return float(points[-1])
 
     @staticmethod
     def _report(trial: Any, score: float, step: int) -> None:
