@@ -313,7 +313,10 @@ def make_storage(url: str) -> Any:
         path = Path(url.removeprefix("journal:"))
         if not path.parent.is_dir():
             raise ValueError(f"--storage: {url}: the folder {path.parent} does not exist")
-        return optuna.storages.JournalStorage(_journal_backend(optuna, str(path)))
+        try:
+            return optuna.storages.JournalStorage(_journal_backend(optuna, str(path)))
+        except OSError as err:
+            raise ValueError(f"--storage: cannot open {url}: {err}") from None
     if "://" not in url:
         raise ValueError(
             f"--storage: {url!r} is neither an RDB URL (sqlite:///FILE, postgresql://...) nor journal:PATH"
@@ -398,7 +401,7 @@ def _report(study: Any, args: argparse.Namespace, name: str) -> int:
     best = study.best_trial
     row = best_row(args.env, args.strategy, args.budget, best.params, args.hyperparams)
     path = args.out / "hyperparams.yml"
-    scored = "its run's own scoring episodes" if args.strategy == "ars" else "the evaluation seeds"
+    scored = "its run's evaluation seeds" if args.strategy == "ars" else "the evaluation seeds"
     header = (
         f"# Best trial {best.number} of study {name} ({best.value:.6g} on {scored}), written by "
         f"dreps-gym tune.\n# python -m dreps_gym train --env {args.env} --strategy {args.strategy} "
