@@ -143,7 +143,7 @@ def test_the_search_space_is_checked_and_ars_draws_n_top_within_n_delta() -> Non
     with pytest.raises(ValueError, match=r"must be \(log, low, high\) with 0 < low <= high"):
         check_space("cmaes", {"init_std": ("log", 0.0, 1.0)})
     for name in SEARCH_SPACE:
-        if name != "ars":
+        if name != "ars":  # the next test (it needs sb3-contrib)
             check_space(name, SEARCH_SPACE[name])
     study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=0, n_startup_trials=5))
     for _ in range(15):
@@ -166,3 +166,10 @@ def test_a_missing_optuna_names_the_tune_extra(tmp_path: Path) -> None:
         "dreps-gym: error: tune (hyperparameter studies): optuna is not installed; install it with: "
         'pip install "dreps-gym[tune]"'
     )
+
+
+def test_the_ars_space_names_keywords_of_sb3_contribs_ars() -> None:
+    pytest.importorskip("sb3_contrib")
+    check_space("ars", SEARCH_SPACE["ars"])
+    with pytest.raises(ValueError, match="'n_directions' is not a parameter of ars"):
+        check_space("ars", {"n_directions": ("int", 1, 8)})

@@ -185,9 +185,10 @@ def _accepted(strategy: str) -> set[str]:
     if strategy == "ars":  # an SB3 agent: the keywords of sb3-contrib's ARS
         import inspect
 
-        from trainers.experiments.baselines import agent_class
+        from dreps_gym.extras import require
 
-        return set(inspect.signature(agent_class("ars")).parameters) - {"policy", "env"}
+        ars = require("sb3_contrib", "tune --strategy ars (sb3-contrib's ARS)").ARS
+        return set(inspect.signature(ars).parameters) - {"policy", "env"}
     from trainers.strategies import STRATEGIES
 
     if strategy not in STRATEGIES:
