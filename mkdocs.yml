@@ -47,8 +47,10 @@ nav:
   - Any Gymnasium env: gymnasium.md
   - The trainer: trainer.md
   - Command line: cli.md
+  - Tuning: tuning.md
   - TensorBoard tags: tensorboard.md
   - Benchmarks: benchmarks.md
+  - Results: results.md
   - Architecture: architecture.md
   - API reference:
       - The numerical core: api/core.md
