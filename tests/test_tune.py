@@ -74,7 +74,7 @@ def test_the_best_row_trains_unchanged_and_a_rerun_goes_on(
         assert trial.state.name == "PRUNED" or set(trial.intermediate_values) == {1, 2, 3, 4}
     best = study.best_trial.params
     config, source = zoo_config(ENV, "dreps", table_path=out / "hyperparams.yml")
-    assert source == "table" and config["total_timesteps"] == 20
+    assert source == "table" and config["requested_episodes"] == 20  # the row's budget (whole updates run)
     assert config["init_std"] == best["init_std"] and config["n_rollouts"] == best["n_rollouts"]
     assert config["strategies"]["dreps"]["epsilon"] == best["epsilon"]
     assert config["strategies"]["dreps"]["n_reuse"] == best["reuse_factor"] * best["n_rollouts"]
