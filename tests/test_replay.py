@@ -107,24 +107,34 @@ def _wrapped_model(tmp_path: Path, env_id: str, learn: int) -> Path:
     return path
 
 
-def test_a_wrapped_mujoco_model_replays_as_a_film(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_a_wrapped_mujoco_model_replays_as_a_film(
+    tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The film draws only the frames it keeps; --n-episodes is the policy's score (envs.evaluation)."""
+    import gymnasium as gym
+
+    import envs.recording as recording
+    from envs.evaluation import evaluate_theta
+
+    drawn: list[int] = []
+    draw = recording._frame
+    monkeypatch.setattr(recording, "_frame", lambda env: drawn.append(1) or draw(env))
     model = _wrapped_model(tmp_path, "InvertedPendulum-v5", learn=20)
     gif = tmp_path / "ip.gif"
     result = replay(model, out=gif, n_frames=5, size=(48, 48), n_episodes=3, n_samples=1)
-    assert _distinct_frames(gif) >= 2 and result["frames"] == 5
+    assert _distinct_frames(gif) >= 2 and result["frames"] == 5 and len(drawn) == 5
     episodes = result["episodes"]
-    assert len(episodes) == 3 and all(e["length"] >= 1 for e in episodes)
+    assert len(episodes) == 3
     assert result["mean"]["reward"] == pytest.approx(np.mean([e["return"] for e in episodes]))
-    assert result["mean"]["length"] == episodes[0]["length"]
     printed = capsys.readouterr().out
-    assert "policy mean over 3 episodes (seeds 0..): return" in printed and "±" in printed
-    # the film's episode is the one training would see for seed 0, with the saved normaliser
-    import gymnasium as gym
-
+    assert "policy mean over 3 evaluation episodes (seed 0): return" in printed and "95 % interval" in printed
+    # the score is the evaluation's; the film's episode is the one training would see for seed 0
     env = gym.make("dreps_gym/Episodic-v0", env_id="InvertedPendulum-v5")
     loaded = EpisodicTrainer.load(model, env=env)
+    score = evaluate_theta(env.unwrapped, loaded.policy.mean, 3, 0)
+    assert [e["return"] for e in episodes] == score.returns.tolist()
     again = record_episode(env.unwrapped, loaded.policy.mean, 0, render=False)
-    assert again.episode_return == episodes[0]["return"]
+    assert again.length == result["mean"]["length"]
     env.close()
 
 
@@ -179,7 +189,7 @@ def test_replay_writes_a_caption_of_what_it_filmed(tmp_path: Path) -> None:
     result = replay(model, out=tmp_path / "ip.gif", n_frames=3, n_episodes=2, summary=caption, verbose=False)
     text = caption.read_text(encoding="utf-8")
     assert text.startswith("`InvertedPendulum-v5` (episodic wrapper), policy mean: return ")
-    assert "seeds 0–1" in text
+    assert "over 2 evaluation episodes of seed 0" in text
     assert f"{result['mean']['reward']:.4g}" in text
     bottles = _saved_model(tmp_path, "dreps_gym/WamBottles-v0", "b", backend="kinematic")
     replay(bottles, out=tmp_path / "b.gif", n_frames=2, size=(32, 24), summary=caption, verbose=False)

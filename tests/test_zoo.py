@@ -109,7 +109,7 @@ def test_zoo_train_then_replay(tmp_path: Path, capsys) -> None:
     gif = tmp_path / "pendulum.gif"
     assert main(["replay", str(model), "--out", str(gif), "--frames", "4", "--n-episodes", "2"]) == 0
     printed = capsys.readouterr().out
-    assert "policy mean over 2 episodes" in printed and gif.is_file()
+    assert "policy mean over 2 evaluation episodes" in printed and gif.is_file()
 
 
 def test_train_refuses_mixed_forms(capsys) -> None:
