@@ -25,8 +25,14 @@ from typing import Any
 #: Sub-commands defined in their own modules: (name, module with add_arguments/run, one-line help).
 COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("replay", "trainers.experiments.replay", "run a saved model, print its result, write a GIF/MP4/PNG"),
+    ("evaluate", "trainers.experiments.evaluate", "score a saved model's policy mean over many episodes"),
     ("bench", "trainers.experiments.bench.command", "fixed-target benchmark: ERT, runtime ECDFs, COCO/BBOB"),
     ("docs", "trainers.experiments.results_blocks", "copy docs/results/ files into README's results blocks"),
+    (
+        "tune",
+        "trainers.experiments.tune",
+        "an Optuna study of a strategy's hyperparameters on a Gymnasium env",
+    ),
 )
 
 DESCRIPTION = """\
@@ -40,8 +46,10 @@ Commands:
   plot RUN_DIR     re-draw the curves of finished compare or train folders (no re-run)
   validate CONFIG  check a config and print what it would run
   replay MODEL     run a saved policy: print reward and info, film it (GIF/MP4; PNG in 2-D)
+  evaluate MODEL   score a saved policy mean: mean ± std and 95 % interval over 100 evaluation episodes
   bench CONFIG     fixed-target benchmark: ERT and runtime ECDFs per target, COCO/BBOB
   docs             copy the measured figures (docs/results/) into README's and the docs' results blocks
+  tune --env ID    an Optuna study of a strategy's hyperparameters (TPE, median pruner, SQLite/journal)
 
 Strategies: {strategies} (case-insensitive).
 
@@ -64,6 +72,8 @@ Config schema (YAML):
   seeds: 50                                   seeds of a comparison (train uses --seed)
   threshold: -11.53                           optional success threshold on the policy mean's reward
   plugins: [my_package.strategies]            optional, modules registering more strategies
+  evaluation: {n_episodes: 10, every: 200, final_episodes: 100}
+                                              optional, step envs: how the policy mean is scored
   strategies: {reps: {epsilon: 0.5}, dreps: {epsilon: 0.5, n_reuse: 400}}
 Unknown or invalid keys are rejected with a message naming the key.
 """
@@ -192,7 +202,15 @@ def _rollout_options(parser: argparse.ArgumentParser) -> None:
         help="where a batch's rollouts run: in this process (default), vector: K worker processes, "
         "ray: K Ray actors (RAY_ADDRESS joins a cluster)",
     )
-    parser.add_argument("--rollout-workers", type=int, metavar="K", help="workers of vector/ray (default 2)")
+    parser.add_argument(
+        "--rollout-workers", type=int, metavar="K", help="workers of vector/ray (default 2, at most 128)"
+    )
+    parser.add_argument(
+        "--rollout-timeout",
+        type=float,
+        metavar="SECONDS",
+        help="seconds one θ's rollout may take on a vector/ray worker before it is stopped (default 600)",
+    )
 
 
 def _add_compare(sub: Any) -> None:
@@ -220,7 +238,9 @@ def _add_compare(sub: Any) -> None:
         help="local: worker processes of this machine (default; loky is an old name for it); "
         "ray: a Ray cluster (RAY_ADDRESS, else a local Ray)",
     )
-    _strategy_option(compare, "only these strategies of the config")
+    _strategy_option(
+        compare, "only these strategies of the config (a registered one it lacks runs with its defaults)"
+    )
     compare.add_argument("--with-sb3", action="store_true", help="also run the config's SB3 agents (slow)")
     compare.add_argument(
         "--job-timeout", type=float, metavar="S", help="end a run after S seconds and record it as failed"
@@ -286,6 +306,9 @@ def _interrupts_exit_130() -> Iterator[None]:
 
     def again(signum: int, frame: Any) -> None:
         print("dreps-gym: interrupted again; exiting now", file=sys.stderr, flush=True)
+        remote = sys.modules.get("trainers.remote")  # a Ray it started would outlive os._exit
+        if remote is not None:
+            remote.kill_own_ray()
         os._exit(130)
 
     if threading.current_thread() is not threading.main_thread():
@@ -371,12 +394,17 @@ def _compare_strategies(
     cfg: dict[str, Any], chosen: list[str] | None, with_sb3: bool, default: list[str]
 ) -> list[str]:
     if chosen:
+        from trainers.strategies import STRATEGIES
+
         names = [_canonical(name) for name in chosen]
-        unknown = [name for name in names if name not in cfg["strategies"]]
+        unknown = [name for name in names if name not in cfg["strategies"] and name not in STRATEGIES]
         if unknown:
             raise ValueError(
-                f"--strategy: {unknown[0]!r} is not in the config ({', '.join(cfg['strategies'])})"
+                f"--strategy: {unknown[0]!r} is neither in the config ({', '.join(cfg['strategies'])}) nor "
+                f"a registered strategy ({', '.join(STRATEGIES)})"
             )
+        for name in names:  # a registry strategy the config lacks runs with its default parameters
+            cfg["strategies"].setdefault(name, {})
         return names
     return list(cfg["strategies"]) if with_sb3 else default
 
@@ -402,12 +430,22 @@ def cmd_train(args: argparse.Namespace) -> int:
         result = _train_one(cfg, name, args, total, log_dir)
         run_dir = Path(result.extra["run_dir"] or log_dir)
         print(
-            f"{name}: final reward of the policy mean {result.final_reward:.6g} after {result.curve[-1][0]} "
-            f"rollouts ({len(result.curve) - 1} updates, seed {args.seed}) in {result.wall_seconds:.1f} s; "
-            f"model saved to {run_dir / 'model.zip'}, curve {run_dir / 'curve.png'}"
+            f"{name}: final reward of the policy mean {result.final_reward:.6g}{_final_score(result)} after "
+            f"{result.curve[-1][0]} rollouts ({len(result.curve) - 1} updates, seed {args.seed}) in "
+            f"{result.wall_seconds:.1f} s; model saved to {run_dir / 'model.zip'}, "
+            f"curve {run_dir / 'curve.png'}"
         )
     print(f"TensorBoard logs in {log_dir}  ->  tensorboard --logdir {args.out}")
     return 0
+
+
+def _final_score(result: Any) -> str:
+    """The last policy's evaluation score, on a step env (its one-episode reward says little there)."""
+    final = result.evaluations.get(int(result.curve[-1][0])) if result.curve else None
+    if final is None:
+        return ""
+    mean, std, episodes = final
+    return f" (one episode; score over {episodes} evaluation episodes {mean:.6g} ± {std:.3g})"
 
 
 def _train_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -460,6 +498,7 @@ def _train_one(cfg: dict[str, Any], name: str, args: argparse.Namespace, total: 
         image_interval=10,  # the trainer's default: train/policy_image on the 2-D task
         rollout_backend=args.rollout_backend,
         rollout_workers=args.rollout_workers,
+        rollout_timeout=args.rollout_timeout,
     )
     result = run_job(cfg, name, args.seed, str(log_dir), options)
     write_run_folder(cfg, result, Path(result.extra["run_dir"] or log_dir))
