@@ -58,8 +58,16 @@ _SETTINGS = frozenset(
         "_stoptolxstagnation.time_delta_frac", "_stoptolxstagnation.time_delta_offset",
     }
 )  # fmt: skip
-#: pycma's learning rates of the current update (None until the first one): None or a number in [0, 1].
-_RATES = frozenset({"c1_dynamic", "cc_dynamic", "cmu_dynamic"})
+#: pycma's hooks for learning rates that change during a run: None unless pycma's module is patched
+#: (``cma.evolution_strategy._c1_dynamic``), so a saved value must be what the fresh instance holds; a rate
+#: of 1 made pycma's variances negative, one of 0 failed its assertion.
+_HOOKS = frozenset({"c1_dynamic", "cc_dynamic", "cmu_dynamic"})
+#: The one list of strings in pycma's state: the stop reasons met so far.
+_STRING_LISTS = frozenset({"_stopdict.stoplist"})
+#: Evolution paths: of the order of √D standard deviations; past 10¹⁰⁰ their outer products (the rank-one
+#: update) leave float64.
+_PATHS = frozenset({"pc", "adapt_sigma.ps"})
+_MAX_PATH = 1e100
 #: Injected solutions waiting for the next ``ask``: a saved state has none (pycma expects arrays there).
 _EMPTY = frozenset({"pop_injection_directions", "pop_injection_solutions"})
 #: List-like pycma objects whose items are state: the recombination weights (their negative part is
@@ -542,7 +550,7 @@ def _check_same_type(path: str, current: Any, value: Any) -> Any:
     take numbers (a float where pycma holds a float, so ``cs = 2**63`` is not a Python int reaching
     ``np.sqrt``); every integer is within ±2⁵³ and no number is NaN (see :func:`_check_plain`)."""
     if not isinstance(value, np.ndarray) and not _holds_arrays(value):
-        _check_plain(path, value, strings=isinstance(current, (str, list, tuple)))
+        _check_plain(path, value, strings=isinstance(current, str) or path in _STRING_LISTS)
     if current is None or isinstance(current, np.ndarray):
         return value
     numbers = (int, float, np.integer, np.floating)
@@ -563,7 +571,7 @@ def _check_same_type(path: str, current: Any, value: Any) -> Any:
 
 
 def _check_range(path: str, kind: str, current: Any, value: Any) -> None:
-    """pycma's settings equal the fresh instance's, its rates lie in [0, 1], its counters (a
+    """pycma's settings and hooks equal the fresh instance's, its paths are bounded, its counters (a
     non-negative int in the fresh instance) are non-negative (ints when saved as plain JSON numbers,
     as pycma keeps them; a saved numpy float is pycma's own later float), and no injection is pending."""
     field = f"CMA-ES state: cma.{path}"
@@ -572,8 +580,10 @@ def _check_range(path: str, kind: str, current: Any, value: Any) -> None:
         raise ValueError(
             f"{field}: {short_repr(value)}, but pycma computes {short_repr(current)} from the options"
         )
-    if path in _RATES and value is not None and not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
-        raise ValueError(f"{field}: a learning rate, None or a number in [0, 1], got {short_repr(value)}")
+    if path in _HOOKS and not (value is None and current is None):
+        raise ValueError(f"{field}: pycma's hook holds {short_repr(current)}, got {short_repr(value)}")
+    if path in _PATHS and isinstance(value, np.ndarray) and not np.all(np.abs(value) <= _MAX_PATH):
+        raise ValueError(f"{field}: an evolution path within ±1e100, got {float(np.abs(value).max()):g}")
     if path in _EMPTY and value:
         raise ValueError(f"{field}: pending injected solutions are not restored; must be empty")
     counter = isinstance(current, int) and not isinstance(current, bool) and current >= 0
