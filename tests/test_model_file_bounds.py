@@ -140,6 +140,9 @@ def test_pycma_options_within_their_ranges_train() -> None:
         ("cmaes", setter(*CMA_VALUES, "adapt_sigma.cs", value=2**63), r"cma\.adapt_sigma\.cs: integers lie"),
         ("cmaes", setter(*CMA_VALUES, "countiter", value=2**60), r"cma\.countiter: integers lie within"),
         ("cmaes", setter(*CMA_VALUES, "fit.hist", value=[1.0, float("nan")]), r"cma\.fit\.hist is NaN"),
+        ("cmaes", setter(*CMA_VALUES, "c1_dynamic", value=1), r"cma\.c1_dynamic: pycma's hook holds None"),
+        ("cmaes", setter(*CMA_VALUES, "fit.hist", value=["x"]), r"cma\.fit\.hist: a string where pycma"),
+        ("cmaes", setter(*CMA_VALUES, "adapt_sigma.damps", value=0), r"adapt_sigma\.damps: 0, but pycma"),
         ("dreps", setter("num_timesteps", value=10**99), r"num_timesteps is at most 2\*\*53"),
         ("dreps", setter("n_updates", value=2**53 + 1), r"n_updates is at most 2\*\*53"),
         (
