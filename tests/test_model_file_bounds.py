@@ -143,6 +143,7 @@ def test_pycma_options_within_their_ranges_train() -> None:
         ("cmaes", setter(*CMA_VALUES, "c1_dynamic", value=1), r"cma\.c1_dynamic: pycma's hook holds None"),
         ("cmaes", setter(*CMA_VALUES, "fit.hist", value=["x"]), r"cma\.fit\.hist: a string where pycma"),
         ("cmaes", setter(*CMA_VALUES, "adapt_sigma.damps", value=0), r"adapt_sigma\.damps: 0\.0, but pycma"),
+        ("cmaes", setter(*CMA_VALUES, "sp.weights", value=[9.0] * 6), r"sp\.weights: pycma's recombination"),
         ("dreps", setter("num_timesteps", value=10**99), r"num_timesteps is at most 2\*\*53"),
         ("dreps", setter("n_updates", value=2**53 + 1), r"n_updates is at most 2\*\*53"),
         (

@@ -625,6 +625,11 @@ def _restore_items(es: Any, path: str, value: Any) -> None:
         raise ValueError(f"CMA-ES state: cma.{path} must be a list of {len(items)} numbers")
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
         raise ValueError(f"CMA-ES state: cma.{path} must hold finite numbers")
+    if not np.allclose(value, list(items), rtol=1e-9, atol=1e-12):  # they follow from the population
+        raise ValueError(
+            f"CMA-ES state: cma.{path}: pycma's recombination weights follow from the population and "
+            "CMA_mu; these differ from what it computes (a first tell changes only their last bits)"
+        )
     items[:] = [float(v) for v in value]
 
 
