@@ -4,16 +4,6 @@ Importing this package registers the Gymnasium ids (``dreps_gym/Multimodal2D-v0`
 ``dreps_gym/WamBottles-v0``, ``dreps_gym/WamCircle-v0``). The core never imports torch, SB3 or pybullet.
 """
 
-import sys as _sys
-
-if _sys.argv[:1] == ["-m"]:  # ``python -m dreps_gym``: argv[0] is "-m" while Python imports this package
-    # The command line has begun. Until trainers.cli.main installs its own handler (after these ~1 s of
-    # imports), Ctrl-C ends it with the documented 130 instead of a traceback through the imports.
-    import os as _os
-    import signal as _signal
-
-    _signal.signal(_signal.SIGINT, lambda *_: _os._exit(130))
-
 from dreps_gym.clustering import cluster_samples
 from dreps_gym.dreps import dreps_dual, dreps_weights, update_policy
 from dreps_gym.gaussian import Gaussian

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from trainers.cli import main
+from trainers.cli import entry, main
 
 __all__ = ["main"]
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    entry()

@@ -10,6 +10,7 @@ for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_threads, "1")
 
 import warnings
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -32,6 +33,18 @@ def policy() -> Gaussian:
 def batch(policy: Gaussian) -> tuple[np.ndarray, np.ndarray]:
     thetas = policy.sample(100, np.random.default_rng(0))
     return thetas, multimodal_reward(thetas, default_optima())
+
+
+@pytest.fixture
+def error_line(capsys: pytest.CaptureFixture[str]) -> Callable[[], str]:
+    """Reads what the command line printed on stderr since the last read: exactly one line, no traceback."""
+
+    def read() -> str:
+        err = capsys.readouterr().err
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+        return err.strip()
+
+    return read
 
 
 def assert_passes_env_checkers(env: gym.Env) -> None:

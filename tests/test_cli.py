@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -247,7 +248,7 @@ def test_multimodal_config_has_the_paper_settings() -> None:
 )
 def test_invalid_config_names_the_key(change: dict[str, Any], key: str) -> None:
     with pytest.raises(ConfigError, match=key.replace("[", r"\[").replace("]", r"\]").replace(".", r"\.")):
-        validate_config({**TINY, **change})
+        validate_config({**TINY, **change}, allow_plugins=True)  # plugins allowed: their own checks run
 
 
 def test_missing_required_key_and_non_mapping() -> None:
@@ -280,3 +281,93 @@ def test_bad_yaml_and_missing_file(tmp_path: Path) -> None:
         load_config(broken)
     with pytest.raises(ConfigError, match="config file not found"):
         load_config(tmp_path / "nope.yaml")
+
+
+# ---------------------------------------------------------------------------------------------- mistakes
+def _marker_plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[str, Path]:
+    """A plugin module that leaves a file behind when imported: proof of whether it ran."""
+    marker = tmp_path / "imported.txt"
+    (tmp_path / "h30_marker_plugin.py").write_text(
+        f"from pathlib import Path\nPath({str(marker)!r}).write_text('ran')\n", encoding="utf-8"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "h30_marker_plugin", raising=False)
+    return "h30_marker_plugin", marker
+
+
+@pytest.mark.parametrize("command", ["validate", "train", "compare"])
+def test_plugins_are_imported_only_with_allow_plugins(
+    command: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, error_line: Callable[[], str]
+) -> None:
+    module, marker = _marker_plugin(tmp_path, monkeypatch)
+    config = write_config(tmp_path, {**TINY, "plugins": [module]})
+    out = ["--out", str(tmp_path / "out")] if command != "validate" else []
+    assert main([command, str(config), *out]) == 2
+    line = error_line()
+    assert f"plugins: would import '{module}'" in line and "--allow-plugins" in line
+    assert not marker.exists() and not (tmp_path / "out").exists()
+    if command == "validate":
+        assert main(["validate", str(config), "--allow-plugins"]) == 0
+        assert marker.read_text() == "ran"
+
+
+def test_an_env_id_naming_a_module_needs_allow_plugins(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, error_line: Callable[[], str]
+) -> None:
+    module, marker = _marker_plugin(tmp_path, monkeypatch)
+    config = write_config(tmp_path, {**TINY, "env": {"id": f"{module}:Nothing-v0"}})
+    assert main(["validate", str(config)]) == 2
+    assert f"would import the module '{module}'" in error_line()
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("key", ["init_mean", "init_std"])
+def test_validate_checks_a_list_init_against_the_env_dimension(
+    key: str, tmp_path: Path, error_line: Callable[[], str]
+) -> None:
+    config = write_config(tmp_path, {**TINY, key: [0.5, 0.5, 0.5]})
+    assert main(["validate", str(config)]) == 2
+    assert error_line() == (
+        f"dreps-gym: error: {config}: {key}: 3 values, but dreps_gym/Multimodal2D-v0 has 2 policy "
+        "parameters (give 2 values, or one number for all)"
+    )
+    wider = write_config(tmp_path, {**TINY, "env": {"id": "dreps_gym/Multimodal2D-v0", "kwargs": {"dim": 3}}})
+    cfg = yaml.safe_load(wider.read_text())
+    assert main(["validate", str(write_config(tmp_path, {**cfg, key: [0.5, 0.5, 0.5]}, "wide.yaml"))]) == 0
+
+
+@pytest.mark.parametrize("command", ["train", "compare", "bench"])
+def test_out_onto_an_existing_file_is_one_line(
+    command: str, tmp_path: Path, error_line: Callable[[], str]
+) -> None:
+    taken = tmp_path / "taken"
+    taken.write_text("not a folder", encoding="utf-8")
+    if command == "bench":
+        bench = {
+            "name": "tiny",
+            "problems": [{"kind": "multimodal", "dim": 2}],
+            "strategies": {"random": {"strategy": "random", "n": 10, "params": {}}},
+            "seeds": 1,
+            "budget_per_dim": 20,
+        }
+        config = write_config(tmp_path, bench, "bench.yaml")
+    else:
+        config = write_config(tmp_path, TINY)
+    assert main([command, str(config), "--out", str(taken)]) == 2
+    assert "taken is a file, not a folder" in error_line()
+    assert taken.read_text() == "not a folder"
+
+
+def test_compare_refuses_a_lock_file_that_is_a_symbolic_link(
+    tmp_path: Path, error_line: Callable[[], str]
+) -> None:
+    """The pid would be written into the link's target: refused, the target untouched."""
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious", encoding="utf-8")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".compare.lock").symlink_to(victim)
+    config = write_config(tmp_path, TINY)
+    assert main(["compare", str(config), "--out", str(out), "--no-progress"]) == 2
+    assert "is a symbolic link, never followed" in error_line()
+    assert victim.read_text() == "precious" and not (out / "curves.csv").exists()

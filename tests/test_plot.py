@@ -5,6 +5,7 @@ told apart by line style."""
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -101,3 +102,50 @@ def test_mean_band_would_cross_the_optimum_where_the_median_band_does_not(tmp_pa
     reps = np.array([c.reward for c in curves if c.strategy == "reps"])
     assert reps.mean(axis=0)[-1] + 2 * reps.std(axis=0)[-1] > OPTIMUM
     assert np.percentile(reps, 75, axis=0)[-1] <= OPTIMUM
+
+
+def test_plot_out_into_a_missing_folder_creates_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    folder = run_dir(tmp_path, "tiny")
+    out = tmp_path / "figures" / "nested" / "tiny.png"
+    assert main(["plot", str(folder), "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000 and capsys.readouterr().out.strip() == f"wrote {out}"
+
+
+def test_plot_says_exactly_which_file_it_wrote(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--out DIR`` writes the default name inside DIR; a name without a suffix gets ``.png``, and the
+    message names the file on disk."""
+    folder, figures = run_dir(tmp_path, "tiny"), tmp_path / "figures"
+    figures.mkdir()
+    assert main(["plot", str(folder), "--out", str(figures), "--x", "updates"]) == 0
+    written = figures / "curves_updates_median-iqr.png"
+    assert capsys.readouterr().out.strip() == f"wrote {written}" and written.stat().st_size > 10_000
+    assert not (tmp_path / "figures.png").exists()
+    assert main(["plot", str(folder), "--out", str(tmp_path / "bare")]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote {tmp_path / 'bare.png'}"
+    assert (tmp_path / "bare.png").is_file()
+
+
+def test_plot_of_a_header_only_csv_or_a_deep_run_json_is_one_line(
+    tmp_path: Path, error_line: Callable[[], str]
+) -> None:
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "curves.csv").write_text(NEW_HEADER + "\n", encoding="utf-8")
+    assert main(["plot", str(empty)]) == 2
+    assert "holds no run (a header and no rows)" in error_line()
+    deep = run_dir(tmp_path, "deep")
+    (deep / "run.json").write_text("[" * 100_000 + "]" * 100_000, encoding="utf-8")
+    assert main(["plot", str(deep)]) == 2
+    assert "run.json: nested too deeply" in error_line()
+    (deep / "run.json").write_text(json.dumps({"threshold": "high"}), encoding="utf-8")
+    assert main(["plot", str(deep)]) == 2
+    assert "threshold must be a finite number" in error_line()
+
+
+def test_plot_out_onto_a_file_of_a_folder_is_one_line(tmp_path: Path, error_line: Callable[[], str]) -> None:
+    folder = run_dir(tmp_path, "tiny")
+    (tmp_path / "a_file").write_text("x", encoding="utf-8")
+    assert main(["plot", str(folder), "--out", str(tmp_path / "a_file" / "x.png")]) == 2
+    assert "a_file is a file, not a folder" in error_line()

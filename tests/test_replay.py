@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -184,3 +185,33 @@ def test_replay_writes_a_caption_of_what_it_filmed(tmp_path: Path) -> None:
     bottles = _saved_model(tmp_path, "dreps_gym/WamBottles-v0", "b", backend="kinematic")
     replay(bottles, out=tmp_path / "b.gif", n_frames=2, size=(32, 24), summary=caption, verbose=False)
     assert "bottles down 2" in caption.read_text(encoding="utf-8")
+
+
+def test_cli_replay_of_a_run_folder_takes_its_model_zip(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    folder = tmp_path / "run"
+    folder.mkdir()
+    _saved_model(folder, "dreps_gym/Multimodal2D-v0", "model", learn=20)
+    assert main(["replay", str(folder)]) == 0
+    assert f"wrote {folder / 'model_replay.png'}" in capsys.readouterr().out
+    assert (folder / "model_replay.png").stat().st_size > 5_000
+
+
+def test_cli_replay_of_a_missing_file_or_an_empty_folder_is_one_line(
+    tmp_path: Path, error_line: Callable[[], str]
+) -> None:
+    assert main(["replay", str(tmp_path / "missing.zip")]) == 2
+    assert error_line() == f"dreps-gym: error: replay: no model file at {tmp_path / 'missing.zip'}"
+    assert main(["replay", str(tmp_path)]) == 2
+    assert f"the folder {tmp_path} holds no model.zip" in error_line()
+
+
+def test_cli_replay_of_an_sb3_model_points_to_its_load(tmp_path: Path, error_line: Callable[[], str]) -> None:
+    from stable_baselines3 import PPO
+
+    path = tmp_path / "ppo.zip"
+    PPO("MlpPolicy", "Pendulum-v1", n_steps=64, batch_size=32, device="cpu").save(path)
+    assert main(["replay", str(path)]) == 2
+    line = error_line()
+    assert "is a stable-baselines3 agent's model" in line and "PPO.load(path)" in line

@@ -16,8 +16,6 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from dreps_gym.extras import extra_hint
-
 #: public name -> module that defines it
 _LAZY: dict[str, str] = {
     "EpisodicTrainer": "trainers.trainer",
@@ -40,6 +38,8 @@ def __getattr__(name: str) -> Any:
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'trainers' has no attribute {name!r}")
+    from dreps_gym.extras import extra_hint  # here: ``import trainers.cli`` stays standard-library only
+
     with extra_hint(f"from trainers import {name}"):
         value = getattr(importlib.import_module(module), name)
     globals()[name] = value

@@ -1,8 +1,10 @@
 """The command line: ``python -m dreps_gym`` (also installed as ``dreps-gym``).
 
 The top of the import graph: it may import everything, and nothing imports it but
-``dreps_gym/__main__.py``. It imports only the standard library at import time, so ``--help`` is fast and
-the trainer (and with it torch and stable-baselines3) is imported inside the command functions.
+``dreps_gym/__main__.py``. It imports only the standard library at import time (so does
+``trainers/__init__``), so ``--help`` is fast, the ``dreps-gym`` script's SIGINT handler (:func:`entry`) is
+in place a few milliseconds after Python starts, and the trainer (and with it torch and
+stable-baselines3) is imported inside the command functions.
 
 Adding a command from another module takes one entry in :data:`COMMANDS`: ``(name, module, help)``, where
 ``module`` defines ``add_arguments(parser)`` and ``run(args) -> int`` (and imports nothing heavy at
@@ -111,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
         "validate", help="check a YAML config", description="Check CONFIG and print it."
     )
     validate.add_argument("config", type=Path, help="YAML config file")
+    _allow_plugins_option(validate)
     validate.set_defaults(func=cmd_validate)
     for name, module, text in COMMANDS:
         command = importlib.import_module(module)
@@ -181,7 +184,17 @@ def _add_train(sub: Any) -> None:
     _rollout_options(train)
     train.add_argument("--verbose", type=int, default=0, help="1 prints the logged table every update")
     train.add_argument("--progress-bar", action="store_true", help="show a progress bar (tqdm + rich)")
+    _allow_plugins_option(train)
     train.set_defaults(func=cmd_train)
+
+
+def _allow_plugins_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--allow-plugins",
+        action="store_true",
+        help="let the config import the modules it names (plugins:, an env.id written module:id); a "
+        "config that names one is refused without it, since importing a module runs its code",
+    )
 
 
 def _rollout_options(parser: argparse.ArgumentParser) -> None:
@@ -229,6 +242,7 @@ def _add_compare(sub: Any) -> None:
     again.add_argument("--resume", action="store_true", help="continue OUT: skip the runs in curves.csv")
     again.add_argument("--overwrite", action="store_true", help="delete OUT's previous outputs first")
     compare.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _allow_plugins_option(compare)
     compare.set_defaults(func=cmd_compare)
 
 
@@ -254,6 +268,51 @@ def _add_plot(sub: Any) -> None:
     plot.set_defaults(func=cmd_plot)
 
 
+def entry() -> None:
+    """The process's entry point (the ``dreps-gym`` script, ``python -m dreps_gym``): :func:`main`, then
+    exit with its code.
+
+    Ctrl-C exits 130 from here on: before :func:`main` installs its handler and after it restores this
+    one, a SIGINT ends the process at once. An interrupted command leaves with ``os._exit(130)`` once its
+    own clean-up is done, skipping the interpreter's shutdown, after which an interrupted ``train``
+    was seen to die by SIGINT (exit -2) although it had printed its message and returned 130.
+    """
+    global _grace_seconds
+    signal.signal(signal.SIGINT, _exit_130)
+    _grace_seconds = INTERRUPT_GRACE_SECONDS
+    code = main()
+    if code == 130:
+        with contextlib.suppress(OSError):  # a closed pipe must not keep the process from exiting
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(130)
+    sys.exit(code)
+
+
+#: Seconds a command of the ``dreps-gym`` process may take to clean up after Ctrl-C before the process
+#: exits 130 anyway: a library that swallows the ``KeyboardInterrupt`` (an ``except BaseException``, a
+#: ``__del__``) would otherwise leave it running. In-process :func:`main` calls (tests) never exit.
+INTERRUPT_GRACE_SECONDS = 60.0
+_grace_seconds: float | None = None
+
+
+def _say(text: str) -> None:
+    """One line on stderr from a signal handler or a timer: ``os.write``, and never an error (the
+    reading end of stderr may be gone)."""
+    with contextlib.suppress(OSError):
+        os.write(2, f"{text}\n".encode())
+
+
+def _exit_130(signum: int, frame: Any) -> None:
+    _say("dreps-gym: interrupted")
+    os._exit(130)
+
+
+def _give_up(grace: float) -> None:
+    _say(f"dreps-gym: interrupted, and still running {grace:g} s later; exiting now")
+    os._exit(130)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m dreps_gym`` and the ``dreps-gym`` console script; returns the exit code.
 
@@ -270,22 +329,27 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return 2
             return _run(args)
         except KeyboardInterrupt:
-            print("dreps-gym: interrupted", file=sys.stderr)
+            _say("dreps-gym: interrupted")
             return 130
 
 
 @contextlib.contextmanager
 def _interrupts_exit_130() -> Iterator[None]:
-    """The first SIGINT raises ``KeyboardInterrupt`` (commands clean up and exit 130); a second one ends
-    the process at once with 130. The previous handler comes back afterwards (``main`` may be called
+    """The first SIGINT raises ``KeyboardInterrupt`` (commands clean up and exit 130) and, in the
+    ``dreps-gym`` process, starts the :data:`INTERRUPT_GRACE_SECONDS` timer; a second one ends the
+    process at once with 130. The previous handler comes back afterwards (``main`` may be called
     in-process, by tests)."""
 
     def interrupted(signum: int, frame: Any) -> None:
         signal.signal(signal.SIGINT, again)
+        if _grace_seconds is not None:
+            timer = threading.Timer(_grace_seconds, _give_up, (_grace_seconds,))
+            timer.daemon = True
+            timer.start()
         raise KeyboardInterrupt
 
     def again(signum: int, frame: Any) -> None:
-        print("dreps-gym: interrupted again; exiting now", file=sys.stderr, flush=True)
+        _say("dreps-gym: interrupted again; exiting now")
         os._exit(130)
 
     if threading.current_thread() is not threading.main_thread():
@@ -309,6 +373,9 @@ def _run(args: argparse.Namespace) -> int:
     except (ValueError, TypeError) as err:  # ConfigError is a ValueError: a user-facing problem
         print(f"dreps-gym: error: {' '.join(str(err).split())}", file=sys.stderr)
         return 2
+    except OSError as err:  # a file or folder the system refused (disk full, permissions): one line
+        print(f"dreps-gym: error: {' '.join(str(err).split())}", file=sys.stderr)
+        return 2
 
 
 def _option(value: int | None, name: str, minimum: int) -> int | None:
@@ -330,7 +397,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
             raise ValueError(f"{args.config}: {err}") from None
         print("\n".join([f"{args.config}: valid (a benchmark config: python -m dreps_gym bench)", *lines]))
         return 0
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, allow_plugins=args.allow_plugins)
     print(f"{args.config}: valid")
     print(
         f"  name {cfg['name']}, env {cfg['env']['id']}, "
@@ -346,7 +413,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from trainers.experiments.compare import compare, default_strategies, quick_config
     from trainers.experiments.config import load_config
 
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, allow_plugins=args.allow_plugins)
     _option(args.seeds, "--seeds", 1)
     jobs = (os.cpu_count() or 1) if args.jobs == -1 else _option(args.jobs, "--jobs", 1)
     if args.job_timeout is not None and not args.job_timeout > 0:
@@ -388,7 +455,14 @@ def _canonical(name: str) -> str:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    """Train each selected strategy of the config once (seed ``--seed``), save it and print its result."""
+    """Train each selected strategy of the config once (seed ``--seed``), save it and print its result.
+
+    Ctrl-C keeps what finished: the interrupted run's folder gets its model and the curve of its
+    finished updates, and the command exits 130.
+    """
+    from trainers.experiments.folders import output_folder
+    from trainers.experiments.jobs import RunInterrupted
+
     cfg = _train_config(args)
     _option(args.total_timesteps, "--total-timesteps", 1)
     _option(args.seed, "--seed", 0)
@@ -397,9 +471,13 @@ def cmd_train(args: argparse.Namespace) -> int:
     names = [_canonical(name) for name in args.strategy] if args.strategy else list(cfg["strategies"])
     _check_trainable(names)
     total = args.total_timesteps or cfg["total_timesteps"]
-    log_dir = args.out / cfg["name"]
+    log_dir = output_folder(args.out / cfg["name"])
     for name in names:
-        result = _train_one(cfg, name, args, total, log_dir)
+        try:
+            result = _train_one(cfg, name, args, total, log_dir)
+        except RunInterrupted as stop:
+            _keep_interrupted(cfg, name, stop, log_dir)
+            return 130
         run_dir = Path(result.extra["run_dir"] or log_dir)
         print(
             f"{name}: final reward of the policy mean {result.final_reward:.6g} after {result.curve[-1][0]} "
@@ -408,6 +486,24 @@ def cmd_train(args: argparse.Namespace) -> int:
         )
     print(f"TensorBoard logs in {log_dir}  ->  tensorboard --logdir {args.out}")
     return 0
+
+
+def _keep_interrupted(cfg: dict[str, Any], name: str, stop: Any, log_dir: Path) -> None:
+    """After Ctrl-C in ``train``: the run folder gets the curve of the finished updates (model.zip was
+    saved by the job), and one line says where."""
+    from trainers.experiments.jobs import write_run_folder
+
+    result = stop.result
+    if result is None:
+        print(f"dreps-gym: interrupted before {name}'s first update finished; nothing saved", file=sys.stderr)
+        return
+    run_dir = Path(result.extra["run_dir"] or log_dir)
+    write_run_folder(cfg, result, run_dir)
+    print(
+        f"dreps-gym: interrupted; what {name} finished ({len(result.curve) - 1} updates on the curve) is in "
+        f"{run_dir}: model.zip, curves.csv, curve.png",
+        file=sys.stderr,
+    )
 
 
 def _train_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -422,7 +518,7 @@ def _train_config(args: argparse.Namespace) -> dict[str, Any]:
                 raise ValueError(f"--{option}: only with --env (a config sets its own)")
         from trainers.experiments.config import load_config
 
-        return load_config(args.config)
+        return load_config(args.config, allow_plugins=args.allow_plugins)
     from trainers.experiments.zoo import describe, parse_params, zoo_config
 
     _option(args.episodes, "--episodes", 1)
@@ -474,7 +570,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
     panels = [panel_of(str(folder), *read_run_folder(folder)) for folder in args.run_dirs]
     strategies = [_canonical(name) for name in args.strategy] if args.strategy else None
-    out = args.out or args.run_dirs[0] / f"curves_{args.x}_{args.stat}.png"
-    plot_panels(panels, out, x=args.x, stat=args.stat, strategies=strategies)
-    print(f"wrote {out}")
+    name = f"curves_{args.x}_{args.stat}.png"
+    out = args.out or args.run_dirs[0] / name
+    written = plot_panels(panels, out / name if out.is_dir() else out, args.x, args.stat, strategies)
+    print(f"wrote {written}")
     return 0

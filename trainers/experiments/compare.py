@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import fcntl
 import io
 import json
@@ -37,6 +38,7 @@ import math
 import os
 import resource
 import shutil
+import stat
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -44,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from trainers.experiments.folders import output_folder, read_run_json
 from trainers.experiments.jobs import (
     CSV_COLUMNS,
     RunResult,
@@ -56,7 +59,7 @@ from trainers.experiments.jobs import (
 )
 from trainers.experiments.plotting import Curve, plot_panels, read_curves
 from trainers.experiments.pools import JobFailure, JobPool, make_pool, progress_bar
-from trainers.experiments.resume import check_finished_rows, write_atomic
+from trainers.experiments.resume import Expected, check_finished_rows, write_atomic
 
 QUICK_SEEDS = 2
 QUICK_UPDATES = 4
@@ -124,7 +127,7 @@ def _compare(
     resume: bool,
     overwrite: bool,
 ) -> list[RunResult]:
-    done, notes = _prepare_out(out, config, resume, overwrite)
+    done, notes = _prepare_out(out, config, resume, overwrite, n_seeds)
     # seed-major order: every strategy gets runs early (an interruption leaves comparable data) and the
     # progress bar's rate mixes cheap and costly strategies
     tasks = [(name, seed) for seed in range(n_seeds) for name in names if (name, seed) not in done]
@@ -175,10 +178,11 @@ def _changed_key(before: Mapping[str, Any], now: Mapping[str, Any]) -> str | Non
 
 
 def _prepare_out(
-    out: Path, config: Mapping[str, Any], resume: bool, overwrite: bool
+    out: Path, config: Mapping[str, Any], resume: bool, overwrite: bool, n_seeds: int
 ) -> tuple[set[tuple[str, int]], list[str]]:
     """Make ``out`` ready; return the (strategy, seed) runs already done there (only with ``resume``)
-    and what resuming had to say about the rows it found (see :func:`check_finished_rows`)."""
+    and what resuming had to say about the rows it found (see :func:`check_finished_rows`): runs of
+    the config's strategies and seeds ``0..n_seeds-1`` only."""
     if resume and overwrite:
         raise ValueError("resume and overwrite exclude each other")
     existing = [name for name in OUTPUTS if (out / name).exists()]
@@ -195,7 +199,7 @@ def _prepare_out(
     record = _run_record(config)
     meta = out / "run.json"
     if resume and meta.is_file():
-        before = json.loads(meta.read_text(encoding="utf-8"))
+        before = read_run_json(meta)
         changed = _changed_key(before, json.loads(json.dumps(record)))  # as JSON: tuples become lists
         if changed:
             raise ValueError(f"resume: {out} was run with a different {changed!r}; use another --out")
@@ -206,14 +210,15 @@ def _prepare_out(
     if not resume or not csv_path.is_file():
         return set(), []
     _drop_torn_line(csv_path)
-    return check_finished_rows(csv_path)
+    budget = config["n_rollouts"] * config["updates"]
+    return check_finished_rows(csv_path, Expected(frozenset(config["strategies"]), n_seeds, budget))
 
 
 @contextlib.contextmanager
 def _exclusive(out: Path) -> Iterator[None]:
     """Hold ``out``'s lock file for the whole comparison; refuse if another process holds it."""
-    out.mkdir(parents=True, exist_ok=True)
-    with (out / LOCK_FILE).open("a+", encoding="utf-8") as handle:
+    output_folder(out, "out")
+    with _open_lock(out / LOCK_FILE) as handle:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -231,6 +236,27 @@ def _exclusive(out: Path) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _open_lock(path: Path) -> io.TextIOWrapper:
+    """The lock file, opened without following a link (``O_NOFOLLOW``) and only when it is a plain file:
+    the pid written into it must never land in a file a link points to.
+
+    ``O_EXCL`` is not used: the file outlives the comparison that made it (a killed run cannot remove
+    it), and the ``flock`` on it, not its existence, is the lock.
+    """
+    try:
+        descriptor = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as err:
+        if err.errno == errno.ELOOP:
+            raise ValueError(
+                f"out: the lock file {path} is a symbolic link, never followed; remove it"
+            ) from None
+        raise ValueError(f"out: cannot open the lock file {path} ({err.strerror})") from None
+    if not stat.S_ISREG(os.fstat(descriptor).st_mode):
+        os.close(descriptor)
+        raise ValueError(f"out: the lock file {path} is not a plain file; remove it")
+    return io.TextIOWrapper(io.FileIO(descriptor, "r+"), encoding="utf-8")
 
 
 def _drop_torn_line(path: Path) -> None:
@@ -309,7 +335,7 @@ class _Runner:
         if curves:
             times = (time.perf_counter() - self.started, cpu_seconds() - self.cpu_started)
             write_atomic(self.out / "headline.md", headline_markdown(curves, self.config, *times, self.jobs))
-            meta = json.loads((self.out / "run.json").read_text(encoding="utf-8"))
+            meta = read_run_json(self.out / "run.json")
             panel = panel_of(self.config["name"], curves, meta)
             plot_panels([panel], self.out / "curves.png", order=self.names)
 
@@ -385,7 +411,15 @@ def _grouped(curves: Iterable[Curve], order: Sequence[str]) -> dict[str, list[Cu
 
 def _summary_row(name: str, runs: list[Curve], threshold: float | None) -> str:
     cells = _cells(runs, threshold)
-    return f"| {name} | {len(runs)} | " + " | ".join(cells[key] for key in _SUMMARY_CELLS) + " |"
+    return (
+        f"| {markdown_cell(name)} | {len(runs)} | " + " | ".join(cells[key] for key in _SUMMARY_CELLS) + " |"
+    )
+
+
+def markdown_cell(text: str) -> str:
+    """``text`` as one table cell: a ``|`` (a plugin may name a strategy so) would start another cell,
+    a line break end the row."""
+    return " ".join(str(text).split()).replace("|", "\\|")
 
 
 _SUMMARY_CELLS = ("success", "median", "mean", "rollouts", "wall")
@@ -444,7 +478,7 @@ def headline_markdown(
     ]
     for name, runs in groups.items():
         cells = _cells(runs, threshold)
-        lines.append(f"| {name} | " + " | ".join(cells[key] for key in _HEADLINE_CELLS) + " |")
+        lines.append(f"| {markdown_cell(name)} | " + " | ".join(cells[key] for key in _HEADLINE_CELLS) + " |")
     return "\n".join([*lines, ""])
 
 
@@ -455,7 +489,8 @@ def _unsuccessful_lines(groups: Mapping[str, list[Curve]], threshold: float | No
     lines = ["", "| strategy | unsuccessful runs | mean final reward of those |", "|---|---|---|"]
     for name, runs in groups.items():
         below = [run.reward[-1] for run in runs if not run.reward[-1] >= threshold]
-        lines.append(f"| {name} | {len(below)} | {f'{np.mean(below):.3f}' if below else '–'} |")
+        mean = f"{np.mean(below):.3f}" if below else "–"
+        lines.append(f"| {markdown_cell(name)} | {len(below)} | {mean} |")
     return lines
 
 
@@ -465,7 +500,10 @@ def _failure_lines(failures: Sequence[JobFailure], missing: Sequence[tuple[str, 
         lines.append("No job failed.")
     else:
         lines += ["| strategy | seed | kind | error |", "|---|---|---|---|"]
-        lines += [f"| {f.strategy} | {f.seed} | {f.kind} | {f.error.replace('|', '/')} |" for f in failures]
+        lines += [
+            f"| {markdown_cell(f.strategy)} | {f.seed} | {f.kind} | {f.error.replace('|', '/')} |"
+            for f in failures
+        ]
     if missing:
         shown = ", ".join(f"{name} seed {seed}" for name, seed in missing)
         lines += ["", f"**Interrupted**: {len(missing)} runs not finished ({shown}); continue with --resume."]

@@ -26,6 +26,7 @@ import importlib
 import inspect
 import math
 import re
+import sys
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -52,12 +53,13 @@ class ConfigError(ValueError):
     """An invalid config; the message names the key (e.g. ``strategies.dreps.epsilon``)."""
 
 
-def load_config(path: str | Path) -> dict[str, Any]:
-    """Read a YAML config and return it validated, with defaults filled in."""
+def load_config(path: str | Path, allow_plugins: bool = False) -> dict[str, Any]:
+    """Read a YAML config and return it validated, with defaults filled in (``allow_plugins``: see
+    :func:`validate_config`)."""
     path = Path(path)
     raw = read_yaml(path)
     try:
-        return validate_config(raw)
+        return validate_config(raw, allow_plugins)
     except ConfigError as err:
         raise ConfigError(f"{path}: {err}") from None
 
@@ -140,8 +142,13 @@ def _dotted(path: tuple[Any, ...]) -> str:
     return "".join(f"[{k}]" if isinstance(k, int) else f"{'.' if i else ''}{k}" for i, k in enumerate(path))
 
 
-def validate_config(raw: Any) -> dict[str, Any]:
-    """Check ``raw`` against the schema above; return a normalised copy or raise :class:`ConfigError`."""
+def validate_config(raw: Any, allow_plugins: bool = False) -> dict[str, Any]:
+    """Check ``raw`` against the schema above; return a normalised copy or raise :class:`ConfigError`.
+
+    A config may come from anyone, and importing a module runs its code: the modules it names (its
+    ``plugins``, the ``module`` of an ``env.id`` written ``module:id``) are imported only with
+    ``allow_plugins`` (the command line's ``--allow-plugins``); without it such a config is refused.
+    """
     if not isinstance(raw, Mapping):
         raise ConfigError(f"(top level): a config must be a mapping of keys, got {type(raw).__name__}")
     unknown = sorted(set(raw) - set(_REQUIRED) - set(_OPTIONAL))
@@ -150,12 +157,17 @@ def validate_config(raw: Any) -> dict[str, Any]:
     for key in _REQUIRED:
         if key not in raw:
             raise ConfigError(f"{key}: missing required key")
-    load_plugin_modules(_plugins(raw.get("plugins", [])))
+    plugins = _plugins(raw.get("plugins", []))
+    if plugins:
+        _check_allowed(f"plugins: would import {', '.join(map(repr, plugins))}", allow_plugins)
+    load_plugin_modules(plugins)
+    name = _name(raw["name"], "name")
+    env, dim = _env(raw["env"], allow_plugins)
     cfg: dict[str, Any] = {
-        "name": _name(raw["name"], "name"),
-        "plugins": _plugins(raw.get("plugins", [])),
+        "name": name,
+        "plugins": plugins,
         "description": _text(raw.get("description", ""), "description"),
-        "env": _env(raw["env"]),
+        "env": env,
         "n_rollouts": _integer(raw["n_rollouts"], "n_rollouts", 1, MAX_POPULATION),
         "updates": _integer(raw["updates"], "updates", 1, MAX_UPDATES),
         "init_std": _positive_or_list(raw.get("init_std", 1.0), "init_std"),
@@ -164,9 +176,29 @@ def validate_config(raw: Any) -> dict[str, Any]:
         "seeds": _integer(raw.get("seeds", 1), "seeds", 1, MAX_SEEDS),
         "threshold": _optional_number(raw.get("threshold"), "threshold"),
     }
+    _check_dimension(cfg, dim)
     cfg["strategies"] = _strategies(raw["strategies"])
     cfg["total_timesteps"] = cfg["n_rollouts"] * cfg["updates"]
     return cfg
+
+
+def _check_allowed(what: str, allow_plugins: bool) -> None:
+    if not allow_plugins:
+        raise ConfigError(
+            f"{what}; a config imports modules only when allowed: pass --allow-plugins (allow_plugins=True "
+            "in Python) if you trust it"
+        )
+
+
+def _check_dimension(cfg: Mapping[str, Any], dim: int | None) -> None:
+    """A list ``init_mean``/``init_std`` has one entry per policy parameter: the env's action size D."""
+    for key in ("init_mean", "init_std"):
+        value = cfg[key]
+        if dim is not None and isinstance(value, list) and len(value) != dim:
+            raise ConfigError(
+                f"{key}: {len(value)} values, but {cfg['env']['id']} has {dim} policy parameters (give "
+                f"{dim} values, or one number for all)"
+            )
 
 
 # ------------------------------------------------------------------ field checks
@@ -226,7 +258,9 @@ def _mean(value: Any, key: str) -> float | list[float] | None:
     return _number(value, key)
 
 
-def _env(value: Any) -> dict[str, Any]:
+def _env(value: Any, allow_plugins: bool) -> tuple[dict[str, Any], int | None]:
+    """The normalised ``env`` entry and the env's number of policy parameters (None when the env could
+    not be made here)."""
     if isinstance(value, str):
         value = {"id": value}
     if not isinstance(value, Mapping):
@@ -237,16 +271,19 @@ def _env(value: Any) -> dict[str, Any]:
     env_id = value.get("id")
     if not isinstance(env_id, str) or not env_id:
         raise ConfigError(f"env.id: must be a Gymnasium id string, got {env_id!r}")
+    module = env_id.rpartition(":")[0]
+    if module and module != "dreps_gym" and module not in sys.modules:
+        _check_allowed(f"env.id: {env_id!r} would import the module {module!r}", allow_plugins)
     _check_registered(env_id)
     kwargs = value.get("kwargs") or {}
     if not isinstance(kwargs, Mapping) or not all(isinstance(k, str) for k in kwargs):
         raise ConfigError(f"env.kwargs: must be a mapping of keyword arguments, got {kwargs!r}")
-    _check_env_kwargs(env_id, kwargs)
-    return {"id": env_id, "kwargs": dict(kwargs)}
+    return {"id": env_id, "kwargs": dict(kwargs)}, _check_env_kwargs(env_id, kwargs)
 
 
-def _check_env_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> None:
-    """Check ``env.kwargs`` against the env class's signature now, not as a worker's traceback later.
+def _check_env_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> int | None:
+    """Check ``env.kwargs`` against the env class's signature now, not as a worker's traceback later;
+    return the env's number of policy parameters when it could be made.
 
     Entry points that are not a class (a factory, ``**kwargs``) accept whatever they are given.
     """
@@ -255,27 +292,33 @@ def _check_env_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> None:
     try:
         entry = gym.spec(env_id.split(":")[-1] if ":" in env_id else env_id).entry_point
     except gym.error.Error:
-        return  # a ``module:id`` whose module registers it on import: checked when it is made
+        return None  # a ``module:id`` whose module registers it on import: checked when it is made
     target = _resolve_entry_point(entry)
     if target is None:
-        return
+        return None
     make_params = set(inspect.signature(gym.make).parameters) - {"id", "kwargs"}
     check_signature(target, {k: v for k, v in kwargs.items() if k not in make_params}, "env.kwargs")
-    _make_env_once(env_id, kwargs)
+    return _make_env_once(env_id, kwargs)
 
 
-def _make_env_once(env_id: str, kwargs: Mapping[str, Any]) -> None:
+def _make_env_once(env_id: str, kwargs: Mapping[str, Any]) -> int | None:
     """Make the env (and close it) so that its own checks judge the values: ``dim: 1000000000`` is an
     int like the default, and only the env knows its bound. Construction is cheap (no simulator
-    starts before the first rollout); an env whose extra is missing is left for the run to report."""
+    starts before the first rollout); an env whose extra is missing is left for the run to report.
+    Returns the size of its action (one policy parameter each), or None for a non-``Box`` space."""
     import gymnasium as gym
 
     try:
-        gym.make(env_id, **kwargs).close()
+        env = gym.make(env_id, **kwargs)
     except (gym.error.DependencyNotInstalled, ImportError):
-        return
+        return None
     except (TypeError, ValueError) as err:
         raise ConfigError(f"env.kwargs: {' '.join(str(err).split())[:300]}") from None
+    try:
+        space = env.action_space
+        return int(np.prod(space.shape)) if isinstance(space, gym.spaces.Box) else None
+    finally:
+        env.close()
 
 
 def _resolve_entry_point(entry: Any) -> Callable[..., Any] | None:

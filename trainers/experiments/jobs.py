@@ -206,32 +206,64 @@ def _train_episodic(job: _Job) -> RunResult:
     model = make_trainer(config, strategy, seed, image_interval=options.image_interval, **settings, **params)
     trace = _trace_callback(config["n_rollouts"], first_dump=True)
     curve: list[tuple[int, float, int, float]] = []
-    previous = [0, 0.0]  # env steps and time when the policy that drew this batch came to be
+    # rollouts, env steps and time when the policy that drew this batch came to be (the rollouts counted,
+    # not derived from the batch size, which an IPOP restart changes during the update)
+    previous: list[Any] = [0, 0, 0.0]
 
     def record(locals_: dict[str, Any]) -> None:
         # the reward of the mean of the policy that drew this batch, i.e. after the previous update
-        before = model.num_timesteps - model.rollouts_per_update
-        curve.append((before, float(locals_["policy_mean_reward"]), int(previous[0]), float(previous[1])))
-        previous[:] = [trace.env_steps, trace.elapsed()]
+        curve.append((previous[0], float(locals_["policy_mean_reward"]), previous[1], previous[2]))
+        previous[:] = [model.num_timesteps, trace.env_steps, trace.elapsed()]
 
+    interrupted = False
     try:
         total = options.total_timesteps or config["n_rollouts"] * config["updates"]
-        model.learn(
-            total,
-            callback=[trace, _FunctionOnRollout(record)],
-            log_interval=tb_log_interval(math.ceil(total / model.rollouts_per_update)),
-            tb_log_name=f"{strategy}_seed{seed}",
-            progress_bar=options.progress_bar,
-        )
-        curve.append((model.num_timesteps, model.policy_mean_reward(), trace.env_steps, trace.elapsed()))
+        try:
+            model.learn(
+                total,
+                callback=[trace, _FunctionOnRollout(record)],
+                log_interval=tb_log_interval(math.ceil(total / model.rollouts_per_update)),
+                tb_log_name=f"{strategy}_seed{seed}",
+                progress_bar=options.progress_bar,
+            )
+            curve.append((model.num_timesteps, model.policy_mean_reward(), trace.env_steps, trace.elapsed()))
+        except KeyboardInterrupt:
+            interrupted = True
+            _close_interrupted_curve(model, curve, previous, options)
         run_dir = _run_dir(model)
-        if options.save_model:
+        if options.save_model and curve:
             model.save((run_dir or Path(".")) / "model.zip")
     finally:
         model.logger.close()
         if model.get_env() is not None:
             model.get_env().close()
-    return _result(strategy, seed, curve, run_dir)
+    result = _result(strategy, seed, curve, run_dir)
+    if interrupted:
+        raise RunInterrupted(result if curve else None)
+    return result
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a run: ``result`` holds the updates that finished (None when none did), and the
+    model, when the job saves one, was saved as it stood after them."""
+
+    def __init__(self, result: RunResult | None = None) -> None:
+        super().__init__()
+        self.result = result
+
+
+def _close_interrupted_curve(
+    model: Any, curve: list[tuple[int, float, int, float]], previous: list[Any], options: JobOptions
+) -> None:
+    """End the curve of an interrupted run at the policy of its last finished update.
+
+    Each recorded point is the reward of the mean that drew a batch, so the last update's own policy is
+    still unmeasured: it is measured now when the rollouts run in this process (an interrupted batch
+    leaves nothing pending there); worker processes may be mid-batch, so there the curve ends one update
+    earlier rather than trust them.
+    """
+    if curve and options.rollout_backend == "local" and options.n_envs == 1:
+        curve.append((int(previous[0]), model.policy_mean_reward(), int(previous[1]), float(previous[2])))
 
 
 def _last(trace: Any, rollouts: int) -> int:
@@ -355,9 +387,9 @@ def panel_of(title: str, curves: list[Curve], meta: Mapping[str, Any]) -> Panel:
 
 def read_run_folder(folder: Path) -> tuple[list[Curve], dict[str, Any]]:
     """The curves and ``run.json`` of any run folder: a comparison's, one ``train`` run's, or a folder
-    holding several (``train``'s ``OUT/<config>/``: the runs of its subfolders, pooled)."""
-    import json
-
+    holding several (``train``'s ``OUT/<config>/``: the runs of its subfolders, pooled). A folder whose
+    curves.csv files hold no run is refused: there is nothing to draw."""
+    from trainers.experiments.folders import read_run_json
     from trainers.experiments.plotting import read_curves
 
     files = (
@@ -368,8 +400,12 @@ def read_run_folder(folder: Path) -> tuple[list[Curve], dict[str, Any]]:
             f"plot: no curves.csv in {folder} or its subfolders (a compare or train output folder)"
         )
     meta_path = files[0].parent / "run.json"
-    meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.is_file() else {}
-    return [curve for file in files for curve in read_curves(file)], meta
+    meta = read_run_json(meta_path) if meta_path.is_file() else {}
+    curves = [curve for file in files for curve in read_curves(file)]
+    if not curves:
+        shown = files[0] if len(files) == 1 else f"the {len(files)} curves.csv files of {folder}"
+        raise ValueError(f"plot: {shown} holds no run (a header and no rows)")
+    return curves, meta
 
 
 def write_run_folder(config: Mapping[str, Any], result: RunResult, run_dir: Path) -> None:

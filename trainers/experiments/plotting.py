@@ -143,15 +143,19 @@ def plot_panels(
     strategies: Sequence[str] | None = None,
     order: Sequence[str] = (),
 ) -> Path:
-    """Draw one panel per run folder side by side into ``out`` (PNG); return the path.
+    """Draw one panel per run folder side by side into ``out``; return the path written.
 
     ``strategies`` selects (default: all present); ``order`` ranks them (colours, legend), e.g. the
-    config's order, others following in order of appearance.
+    config's order, others following in order of appearance. ``out``'s folder is created; its suffix
+    names the format, and a name without one gets ``.png`` (the path returned says so).
     """
     import matplotlib.pyplot as plt
 
+    from trainers.experiments.folders import output_file
+
+    out = output_file(Path(out))
+    out = out if out.suffix else out.with_name(f"{out.name}.png")
     figure = draw_panels(panels, x, stat, strategies, order)
-    out = Path(out)
     figure.savefig(out, dpi=110)
     plt.close(figure)
     return out
@@ -171,6 +175,8 @@ def draw_panels(
         raise ValueError(f"stat must be one of {', '.join(STATS)}, got {stat!r}")
     if not panels:
         raise ValueError("panels must not be empty")
+    if not any(panel.curves for panel in panels):
+        raise ValueError("no run to draw: the panels hold no curve")
     import matplotlib
 
     matplotlib.use("Agg")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -86,6 +87,7 @@ def replay(
     n_episodes = checks.integer("n_episodes", n_episodes, 1, 10_000)
     if n_frames is not None:
         n_frames = checks.integer("n_frames", n_frames, 2, 10_000)
+    model_path = model_file(model_path)
     model = EpisodicTrainer.load(model_path)
     env_id, kwargs = _task_of(model, env_id, backend)
     what = _Request(_output_path(model_path, out, env_id), n_samples, seed, fps, n_frames, size, n_episodes)
@@ -102,6 +104,37 @@ def replay(
     if verbose:
         print(format_result(result))
     return result
+
+
+#: Members only a stable-baselines3 zip has (``BaseAlgorithm.save``); a dreps-gym model file has none.
+_SB3_MEMBERS = frozenset({"_stable_baselines3_version", "policy.pth"})
+
+
+def model_file(path: str | Path) -> Path:
+    """The model file to replay: ``path``, or the ``model.zip`` of a run folder; a ``ValueError`` when
+    there is none, or when it is an SB3 agent's zip (replay runs the episodic policies, SB3 loads its own)."""
+    path = Path(path)
+    if path.is_dir():
+        if not (path / "model.zip").is_file():
+            raise ValueError(f"replay: the folder {path} holds no model.zip (train writes one per run)")
+        path = path / "model.zip"
+    if not path.is_file():
+        raise ValueError(f"replay: no model file at {path}")
+    if _is_sb3_zip(path):
+        raise ValueError(
+            f"replay: {path} is a stable-baselines3 agent's model, not a dreps-gym one; load it with "
+            "PPO.load(path) (or SAC/TD3/A2C.load, as trained) and run it with model.predict"
+        )
+    return path
+
+
+def _is_sb3_zip(path: Path) -> bool:
+    """True for a zip holding SB3's members (a damaged zip is left for the model loader to name)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return bool(_SB3_MEMBERS & set(archive.namelist()))
+    except (zipfile.BadZipFile, OSError):
+        return False
 
 
 @dataclass(frozen=True)
@@ -397,7 +430,7 @@ def _inset(
 # ---------------------------------------------------------------------------------------------- CLI
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``replay`` subcommand's arguments."""
-    parser.add_argument("model", help="a model.zip written by train")
+    parser.add_argument("model", help="a model.zip written by train, or the run folder holding it")
     parser.add_argument("--n-samples", type=int, default=0, help="policy samples to run besides the mean")
     parser.add_argument(
         "--n-episodes",

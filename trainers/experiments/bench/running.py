@@ -241,10 +241,10 @@ def run_benchmark(
     ``instances``: COCO problems added to ``problems``) and ``name``. A problem spec may override
     ``seeds``, ``strategies`` (labels), ``budget_per_dim`` or give an absolute ``budget``.
     """
+    from trainers.experiments.folders import output_folder
     from trainers.experiments.pools import JobFailure, make_pool, progress_bar
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(out, "out")
     config = normalise_config(config)
     store = out / "runs.jsonl"
     done = load_records(store) if resume else []
