@@ -175,8 +175,6 @@ def draw_panels(
         raise ValueError(f"stat must be one of {', '.join(STATS)}, got {stat!r}")
     if not panels:
         raise ValueError("panels must not be empty")
-    if not any(panel.curves for panel in panels):
-        raise ValueError("no run to draw: the panels hold no curve")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -193,7 +191,8 @@ def draw_panels(
     for axis, panel in zip(axes[0], panels, strict=True):
         _draw_panel(axis, panel, x, stat, names, styles)
     handles, labels = _legend_entries(axes[0])
-    figure.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4), fontsize="small")
+    if labels:  # nothing drawn has a label (no curve, no reference line): no legend, not one of 0 columns
+        figure.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4), fontsize="small")
     return figure
 
 
