@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 import yaml
 
+from trainers.experiments.jobs import CSV_COLUMNS
 from trainers.strategies import STRATEGIES
 from trainers.strategies.base import Strategy
 
@@ -278,7 +279,7 @@ def test_resume_redoes_runs_whose_rows_are_invalid_and_says_so(tmp_path: Path) -
     summary = (tmp_path / "summary.md").read_text()
     assert "## resumed" in summary
     assert "reps seed 0 redone: its rows in curves.csv were invalid (line" in summary
-    assert "2 columns instead of 7" in summary and "reward is nan" in summary
+    assert f"2 columns instead of {len(CSV_COLUMNS)}" in summary and "reward is nan" in summary
     assert "1 row(s) of curves.csv that belong to no run were dropped" in summary
     assert compare(config, tmp_path, jobs=1, progress=False, resume=True) == []  # all valid now
 
@@ -321,14 +322,16 @@ def test_a_second_compare_on_the_same_folder_is_refused(tmp_path: Path) -> None:
     assert len(rows) == 8 * 3 and len({(r["strategy"], r["seed"], r["update"]) for r in rows}) == 24
 
 
-HEADER = "strategy,seed,update,rollouts,reward,env_steps,wall_time"
+HEADER = ",".join(CSV_COLUMNS)
+#: Empty score cells after the seven curve columns (the score columns are carried along unchecked).
+TAIL = "," * (len(CSV_COLUMNS) - 7)
 
 
 def _run_rows(name: str, seed: int, rollouts: list[int], walls: list[str] | None = None) -> list[str]:
     """The curves.csv rows of one run: update k at ``rollouts[k]``, wall times ``walls``."""
     walls = walls or [f"{0.1 * k:.4f}" for k in range(len(rollouts))]
     return [
-        f"{name},{seed},{k},{r},{-20.0 + k:.10g},{r},{wall}"
+        f"{name},{seed},{k},{r},{-20.0 + k:.10g},{r},{wall}{TAIL}"
         for k, (r, wall) in enumerate(zip(rollouts, walls, strict=True))
     ]
 
