@@ -168,15 +168,19 @@ def plot_panels(
     strategies: Sequence[str] | None = None,
     order: Sequence[str] = (),
 ) -> Path:
-    """Draw one panel per run folder side by side into ``out`` (PNG); return the path.
+    """Draw one panel per run folder side by side into ``out``; return the path written.
 
     ``strategies`` selects (default: all present); ``order`` ranks them (colours, legend), e.g. the
-    config's order, others following in order of appearance.
+    config's order, others following in order of appearance. ``out``'s folder is created; its suffix
+    names the format, and a name without one gets ``.png`` (the path returned says so).
     """
     import matplotlib.pyplot as plt
 
+    from trainers.experiments.folders import output_file
+
+    out = output_file(Path(out))
+    out = out if out.suffix else out.with_name(f"{out.name}.png")
     figure = draw_panels(panels, x, stat, strategies, order)
-    out = Path(out)
     figure.savefig(out, dpi=110)
     plt.close(figure)
     return out
@@ -212,7 +216,8 @@ def draw_panels(
     for axis, panel in zip(axes[0], panels, strict=True):
         _draw_panel(axis, panel, x, stat, names, styles)
     handles, labels = _legend_entries(axes[0])
-    figure.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4), fontsize="small")
+    if labels:  # nothing drawn has a label (no curve, no reference line): no legend, not one of 0 columns
+        figure.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4), fontsize="small")
     return figure
 
 
