@@ -198,8 +198,9 @@ def test_event_file_holds_exactly_the_documented_tags(tmp_path: Path) -> None:
     model.learn(50 * 3, tb_log_name="tags")
     events = read_events(tmp_path / "tags_1")
     logged = set(events.Tags()["scalars"]) | set(events.Tags()["images"])
-    # train/stopped is written only once a strategy reports a stop of its own (IPOP, the step-size cap)
-    assert logged == documented_tags() - {"train/stopped"}
+    # train/stopped is written only once a strategy reports a stop of its own (IPOP, the step-size cap);
+    # the eval/ tags only by the EvaluationCallback on a step env (tests/test_evaluation.py)
+    assert logged == documented_tags() - {"train/stopped", "eval/mean_return", "eval/std_return"}
     assert len(events.Scalars("train/kl")) == 3 and len(events.Images(IMAGE_TAG)) == 2  # updates 1 and 3
     assert [e.step for e in events.Scalars("rollout/ep_rew_mean")] == [50, 100, 150]
     assert {e.value for e in events.Scalars("train/guard")} <= set(GUARD_CODES.values())
