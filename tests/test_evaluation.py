@@ -162,3 +162,30 @@ def test_no_method_trains_on_a_shaped_reward_of_its_own() -> None:
     for env_id, row in load_table().items():
         for section in ("dreps", "ndreps", "reps", "cmaes", "random", "ars"):
             assert "alive_bonus_offset" not in (row.get(section) or {}), env_id
+
+
+def test_the_evaluate_command_scores_a_model_and_refuses_mistakes_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    from trainers.cli import main
+
+    model, _ = _trained(evaluate=False)
+    (tmp_path / "run").mkdir()
+    model.save(tmp_path / "run" / "model.zip")
+    wrapper = model._batch_env.unwrapped
+    expected = evaluate_theta(wrapper, model.strategy.mean, 5, 2)
+    assert main(["evaluate", str(tmp_path / "run"), "--n-episodes", "5", "--seed", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("Pendulum-v1 (episodic wrapper), policy mean: return ")
+    assert f"{expected.mean:.6g} ± {expected.std:.3g} over 5 episodes (95 % interval" in printed
+    for argv in (
+        ["evaluate", str(tmp_path / "none.zip")],
+        ["evaluate", str(tmp_path / "run"), "--n-episodes", "0"],
+    ):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err and "dreps-gym: error:" in err
+    multimodal = EpisodicTrainer("dreps_gym/Multimodal2D-v0", n_rollouts=10, seed=0)
+    multimodal.save(tmp_path / "mm.zip")
+    assert main(["evaluate", str(tmp_path / "mm.zip"), "--n-episodes", "3"]) == 0
+    assert "over 3 episodes" in capsys.readouterr().out

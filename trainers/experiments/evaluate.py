@@ -71,11 +71,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``evaluate`` from parsed arguments; a bad argument is a ``ValueError`` (exit 2 in the CLI)."""
-    path = Path(args.model)
-    if path.is_dir():
-        path = path / "model.zip"
-    if not path.is_file():
-        raise ValueError(f"evaluate: no model file at {path}")
+    from trainers.experiments.replay import model_file
+
+    path = model_file(args.model, "evaluate")
     task, result = evaluate(path, args.n_episodes, args.seed, args.env)
     print(format_evaluation(task, _inner_id(path), result))
     return 0

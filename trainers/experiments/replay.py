@@ -111,19 +111,20 @@ def replay(
 _SB3_MEMBERS = frozenset({"_stable_baselines3_version", "policy.pth"})
 
 
-def model_file(path: str | Path) -> Path:
-    """The model file to replay: ``path``, or the ``model.zip`` of a run folder; a ``ValueError`` when
-    there is none, or when it is an SB3 agent's zip (replay runs the episodic policies, SB3 loads its own)."""
+def model_file(path: str | Path, command: str = "replay") -> Path:
+    """The model file to run: ``path``, or the ``model.zip`` of a run folder; a ``ValueError`` (naming
+    ``command``) when there is none, or when it is an SB3 agent's zip (the commands run the episodic
+    policies; SB3 loads its own)."""
     path = Path(path)
     if path.is_dir():
         if not (path / "model.zip").is_file():
-            raise ValueError(f"replay: the folder {path} holds no model.zip (train writes one per run)")
+            raise ValueError(f"{command}: the folder {path} holds no model.zip (train writes one per run)")
         path = path / "model.zip"
     if not path.is_file():
-        raise ValueError(f"replay: no model file at {path}")
+        raise ValueError(f"{command}: no model file at {path}")
     if _is_sb3_zip(path):
         raise ValueError(
-            f"replay: {path} is a stable-baselines3 agent's model, not a dreps-gym one; load it with "
+            f"{command}: {path} is a stable-baselines3 agent's model, not a dreps-gym one; load it with "
             "PPO.load(path) (or SAC/TD3/A2C.load, as trained) and run it with model.predict"
         )
     return path
