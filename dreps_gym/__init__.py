@@ -4,6 +4,13 @@ Importing this package registers the Gymnasium ids (``dreps_gym/Multimodal2D-v0`
 ``dreps_gym/WamBottles-v0``, ``dreps_gym/WamCircle-v0``). The core never imports torch, SB3 or pybullet.
 """
 
+import sys as _sys
+
+if _sys.argv[:1] == ["-m"]:  # ``python -m dreps_gym`` is importing its own package: the command has begun
+    from dreps_gym._command_start import exit_130_on_ctrl_c
+
+    exit_130_on_ctrl_c()
+
 from dreps_gym.clustering import cluster_samples
 from dreps_gym.dreps import dreps_dual, dreps_weights, update_policy
 from dreps_gym.gaussian import Gaussian

@@ -150,6 +150,23 @@ def test_sigint_early_exits_130_without_a_traceback(delay: float, tmp_path: Path
     assert b"Traceback" not in stderr
 
 
+def _loading_numpy(process: subprocess.Popen) -> bool:
+    """True once the process has mapped numpy: ``python -m dreps_gym`` is importing the core."""
+    try:
+        return "numpy" in Path(f"/proc/{process.pid}/maps").read_text(errors="replace")
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").is_file(), reason="reads /proc/PID/maps (Linux)")
+def test_sigint_while_python_m_imports_the_core_exits_130_without_a_traceback(tmp_path: Path) -> None:
+    """``python -m dreps_gym`` imports the core before its entry point runs; a Ctrl-C there is 130 too."""
+    process, _ = _compare_process(tmp_path, ["slow"] * 2)
+    stderr = _interrupt_when(process, lambda: _loading_numpy(process), poll=0.002)
+    assert process.returncode == 130, stderr.decode()[-2000:]
+    assert b"Traceback" not in stderr and stderr.decode().strip() == "dreps-gym: interrupted"
+
+
 def test_sigint_during_train_keeps_the_model_and_curve_of_the_finished_updates(tmp_path: Path) -> None:
     """Each update of ``faulty`` (fault "slow") takes a second: interrupted after a few, the run folder
     holds model.zip and curves.csv of those, and the one line says where."""
