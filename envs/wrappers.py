@@ -36,13 +36,18 @@ A worker that dies, raises or returns a non-finite value ends the batch with an 
 it was running; the broken vector env is dropped and the next batch starts a fresh one. With ``"async"``
 a worker whose rollout of one θ takes longer than ``rollout_timeout`` seconds (default
 :data:`dreps_gym.limits.DEFAULT_ROLLOUT_TIMEOUT`, 600 s) is stopped the same way, the error naming the env
-and the θ. In-process and ``"sync"`` rollouts cannot be stopped from outside and have no timeout.
+and the θ. In-process rollouts (the main thread of a POSIX process) get the same timeout from a
+``SIGALRM`` timer, which stops an env hung in Python code (a sleep, a loop, a socket read); ``"sync"``
+rollouts and an env stuck inside C code that never returns to Python cannot be stopped from outside.
 """
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -177,8 +182,8 @@ class EpisodicWrapper(EpisodicEnv):
     :param vectorization_mode: None (in-process), ``"sync"`` or ``"async"`` (``gym.make_vec``).
     :param num_workers: sub-envs of the vector env (at most :data:`dreps_gym.limits.MAX_WORKERS`, 128).
     :param progress_bar: show a tqdm bar over each batch's rollouts.
-    :param rollout_timeout: seconds one θ's rollout may take on an ``"async"`` worker (default 600 s);
-        a worker past it is stopped and the batch fails naming the env and the θ.
+    :param rollout_timeout: seconds one θ's rollout may take (default 600 s): an ``"async"`` worker past
+        it is stopped, an in-process one interrupted, and the batch fails naming the env and the θ.
     """
 
     metadata: dict[str, Any] = {"render_modes": [], "render_fps": 1}
@@ -309,11 +314,35 @@ class EpisodicWrapper(EpisodicEnv):
 
     def _run_here(self, jobs: list[Job]) -> list[RolloutResult]:
         out = []
-        for theta, seeds, scale in self._progress(jobs, len(jobs)):
-            out.append(
-                run_episodes(self.inner, policy_controller(self.policy, theta, scale), seeds, self.max_steps)
-            )
+        for row, (theta, seeds, scale) in enumerate(self._progress(jobs, len(jobs))):
+            with self._deadline(row):
+                act = policy_controller(self.policy, theta, scale)
+                out.append(run_episodes(self.inner, act, seeds, self.max_steps))
         return out
+
+    @contextlib.contextmanager
+    def _deadline(self, row: int) -> Iterator[None]:
+        """In this process, θ #``row`` may run ``rollout_timeout`` seconds: a ``SIGALRM`` timer (the main
+        thread of a POSIX process) raises ``TimeoutError`` in the env's Python code past it. An env stuck
+        inside C code that never returns to Python cannot be stopped this way: run it on a worker
+        backend. The timer and the previous ``SIGALRM`` handler are restored after each θ."""
+        if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
+            yield
+            return
+
+        def expired(signum: int, frame: Any) -> None:
+            raise TimeoutError(
+                f"{self._env_name()}: θ #{row} ran for more than {self.rollout_timeout:g} s "
+                "(rollout_timeout) in this process and was stopped"
+            )
+
+        previous = signal.signal(signal.SIGALRM, expired)
+        signal.setitimer(signal.ITIMER_REAL, self.rollout_timeout)
+        try:
+            yield
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
 
     def _run_vectorized(self, jobs: list[Job]) -> list[RolloutResult]:
         """Rounds of ``per_worker`` contiguous rows for each sub-env; results come back in row order."""

@@ -522,3 +522,28 @@ def test_wam_make_close_cycles_keep_descriptors_and_memory_flat() -> None:
     fds_before, rss_before, fds_after, rss_after = map(int, done.stdout.split())
     assert fds_after == fds_before
     assert abs(rss_after - rss_before) <= 0.05 * rss_before, (rss_before, rss_after)
+
+
+def test_an_in_process_rollout_that_hangs_times_out_too() -> None:
+    """The local backend blocked for ever in the env's step; now the main thread's timer stops it, and
+    the next batch runs as usual (the previous SIGALRM handler is back)."""
+    import signal
+
+    from trainers import EpisodicTrainer
+
+    env = _faulty_wrapper(vectorization_mode=None, rollout_timeout=1.0)
+    try:
+        thetas = np.zeros((3, env.param_dim))
+        thetas[2] = 0.7
+        started = time.monotonic()
+        with pytest.raises(
+            TimeoutError, match=r"test/Faulty-v0: θ #2 ran for more than 1 s \(rollout_timeout\)"
+        ):
+            env.evaluate_batch(thetas)
+        assert time.monotonic() - started < 5
+        assert signal.getsignal(signal.SIGALRM) in (signal.SIG_DFL, None)
+        assert np.all(env.evaluate_batch(np.zeros((2, env.param_dim)))[0] == 0.0)
+        model = EpisodicTrainer(env, n_rollouts=2, rollout_timeout=7.0, init_mean=np.zeros(env.param_dim))
+        assert model._batch_env.unwrapped.rollout_timeout == 7.0
+    finally:
+        env.close()

@@ -255,9 +255,10 @@ def make_evaluator(
     """The path for this env and backend: its batched path in-process, in the workers (sub-processes,
     the wrapper's vector env or Ray actors, each with the rollout ``timeout``), or plain stepping."""
     wrapper = batch_env.unwrapped if batch_env is not None else None
+    if isinstance(wrapper, EpisodicWrapper):
+        wrapper.rollout_timeout = timeout  # in this process too (a timer in the main thread)
     if backend == "vector" and isinstance(wrapper, EpisodicWrapper):
         wrapper.vectorization_mode, wrapper.num_workers = "async", workers
-        wrapper.rollout_timeout = timeout
     elif backend == "vector" and not workers_have_batch(venv):
         raise ValueError('rollout_backend="vector" needs an env id or an episodic wrapper env')
     if backend == "ray":

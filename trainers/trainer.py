@@ -137,10 +137,12 @@ class EpisodicTrainer(TrainerPersistence):
         ``ray.init(address=...)``); the numbers are the same on each (:mod:`trainers.rollouts`).
     :param rollout_workers: workers of the ``vector`` and ``ray`` backends (default 2, at most 128:
         :data:`dreps_gym.limits.MAX_WORKERS`).
-    :param rollout_timeout: seconds one θ's rollout may take on a ``vector`` or ``ray`` worker (default
-        600 s, :data:`dreps_gym.limits.DEFAULT_ROLLOUT_TIMEOUT`); a worker past it is stopped and the
-        error names the env and the θ (a Ray actor is replaced and its chunk run once more first). Not
-        saved in model files: ``load(path, env, rollout_timeout=...)`` sets it.
+    :param rollout_timeout: seconds one θ's rollout may take (default 600 s,
+        :data:`dreps_gym.limits.DEFAULT_ROLLOUT_TIMEOUT`); a ``vector`` or ``ray`` worker past it is
+        stopped and the error names the env and the θ (a Ray actor is replaced and its chunk run once
+        more first); on the ``local`` backend a wrapped step env is interrupted by a timer in the main
+        thread (an env stuck in C code cannot be). Not saved in model files:
+        ``load(path, env, rollout_timeout=...)`` sets it.
     :param strategy_params: passed to the strategy (``epsilon``, ``n_reuse``, ...).
     """
 
