@@ -122,6 +122,12 @@ class MultimodalEnv(EpisodicEnv):
     N-D family (the paper's scalability study): ``MultimodalEnv(dim=D, n_optima=K)``, e.g. D = 5, 10, 20
     and K = 3, 5. All K optima have the same reward, :attr:`optimum_reward`, and each is a local (and,
     checked numerically, global) maximum; the centre weight is 10K/3 (see :func:`reward_from_distances`).
+
+    ## Version History
+
+    * v0: the paper's eq. (12) with its three optima (dreps-gym 0.1.0); the N-D family with K optima,
+      the checked ``dim`` and ``n_optima`` bounds and the batched path's empty batch (0.2.0). No change
+      of rewards since 0.1.0.
     """
 
     def __init__(

@@ -184,6 +184,13 @@ class EpisodicWrapper(EpisodicEnv):
     :param progress_bar: show a tqdm bar over each batch's rollouts.
     :param rollout_timeout: seconds one θ's rollout may take (default 600 s): an ``"async"`` worker past
         it is stopped, an in-process one interrupted, and the batch fails naming the env and the θ.
+
+    ## Version History
+
+    * v0 (``dreps_gym/Episodic-v0`` and the ``dreps_gym/*-linear-v0`` ids): linear (ARS V2), RBF, DMP
+      and callable policies, common random numbers, vector-env batches (dreps-gym 0.1.0); Ray actors, a
+      dead worker named (0.2.0); rollout timeouts, bounded workers and D, and per-episode returns for
+      the evaluation protocol (unreleased). The episode seeds and returns of a seed are unchanged.
     """
 
     metadata: dict[str, Any] = {"render_modes": [], "render_fps": 1}

@@ -126,6 +126,11 @@ class WamBottlesEnv(EpisodicEnv):
     ``bottles_down`` (int), ``bottle_down`` (bool per bottle), ``crossed`` (bool), ``length`` (m),
     ``success`` (bool), ``sides`` (per bottle), ``tracking_error`` (m, max tip deviation; pybullet only),
     ``path`` (commanded tip path, world xy, if ``info_paths=True``).
+
+    ## Version History
+
+    * v0: the paper's bottle task on the 7-DoF WAM, eq. (13)/(14) rewards, with the PyBullet and the fast
+      kinematic backends (dreps-gym 0.1.0); checked arguments and a pybullet client per env (0.2.0).
     """
 
     def __init__(

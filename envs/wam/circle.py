@@ -329,6 +329,11 @@ class WamCircleEnv(EpisodicEnv):
     ``tracking_error`` (m), ``acceleration_penalty``, ``mean_squared_acceleration`` ((rad/s²)²),
     ``max_deviation`` (m, worst point), ``within_limits`` (bool), ``limit_excess`` (rad),
     ``wrist_path`` (if ``info_paths=True``).
+
+    ## Version History
+
+    * v0: the paper's circle task, an 84-parameter DMP tracking a circle from a noisy demonstration
+      (dreps-gym 0.1.0); checked arguments and the demonstration's cost as a reference (0.2.0).
     """
 
     def __init__(
