@@ -125,9 +125,7 @@ class MultimodalEnv(EpisodicEnv):
 
     ## Version History
 
-    * v0: the paper's eq. (12) with its three optima (dreps-gym 0.1.0); the N-D family with K optima,
-      the checked ``dim`` and ``n_optima`` bounds and the batched path's empty batch (0.2.0). No change
-      of rewards since 0.1.0.
+    * v0: initial version (dreps-gym 0.1.0): the paper's eq. (12) and its N-D family with K optima.
     """
 
     def __init__(

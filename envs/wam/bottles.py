@@ -129,8 +129,8 @@ class WamBottlesEnv(EpisodicEnv):
 
     ## Version History
 
-    * v0: the paper's bottle task on the 7-DoF WAM, eq. (13)/(14) rewards, with the PyBullet and the fast
-      kinematic backends (dreps-gym 0.1.0); checked arguments and a pybullet client per env (0.2.0).
+    * v0: initial version (dreps-gym 0.1.0): the paper's bottle task on the 7-DoF WAM, eq. (13)/(14)
+      rewards, with the PyBullet and the kinematic backends.
     """
 
     def __init__(

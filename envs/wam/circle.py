@@ -332,8 +332,7 @@ class WamCircleEnv(EpisodicEnv):
 
     ## Version History
 
-    * v0: the paper's circle task, an 84-parameter DMP tracking a circle from a noisy demonstration
-      (dreps-gym 0.1.0); checked arguments and the demonstration's cost as a reference (0.2.0).
+    * v0: initial version (dreps-gym 0.1.0): the paper's circle task, an 84-parameter DMP of the WAM.
     """
 
     def __init__(
