@@ -337,3 +337,23 @@ def test_strategies_and_cli_import_without_torch_or_sb3() -> None:
     assert result.returncode == 0, result.stderr
     assert "EpisodicTrainer" in dir(__import__("trainers"))
     assert dreps_gym.__version__
+
+
+def test_help_lists_the_parameters_a_user_sets() -> None:
+    """``help(DREPS)`` showed only ``DREPS(env, n_rollouts=20, **kwargs)``."""
+    import inspect
+    import pydoc
+
+    from trainers import NDREPS, REPS
+    from trainers.strategies import STRATEGIES
+
+    for trainer, name in ((REPS, "reps"), (NDREPS, "ndreps"), (DREPS, "dreps")):
+        parameters = inspect.signature(trainer).parameters
+        assert {"env", "n_rollouts", "seed", "tensorboard_log", "rollout_timeout"} <= set(parameters)
+        assert set(STRATEGIES[name].defaults) <= set(parameters)
+        assert "strategy" not in parameters
+        text = pydoc.render_doc(trainer)
+        assert "epsilon" in text and "n_reuse" in text
+    assert inspect.signature(DREPS).parameters["n_high"].default == STRATEGIES["dreps"].defaults["n_high"]
+    model = DREPS("dreps_gym/Multimodal2D-v0", n_rollouts=10, n_high=0, seed=0)
+    assert model.strategy.params["n_high"] == 0

@@ -642,3 +642,34 @@ class DREPS(EpisodicTrainer):
     def __init__(self, env: GymLike | None, n_rollouts: int = DEFAULT_ROLLOUTS, **kwargs: Any) -> None:
         reject_strategy_kwarg(type(self).__name__, kwargs)
         super().__init__(env, n_rollouts=n_rollouts, **kwargs)
+
+
+def _spell_out_parameters(trainer: type[EpisodicTrainer]) -> None:
+    """Give a thin class the signature and docstring a user reads with ``help()``: the trainer's own
+    arguments and, as keyword-only ones with their defaults, its strategy's (``epsilon``, ``n_reuse``,
+    ...), which ``**kwargs`` would otherwise hide. The code path stays the one of :class:`EpisodicTrainer`."""
+    import inspect
+
+    from trainers.strategies import STRATEGIES
+
+    strategy = STRATEGIES[str(trainer._fixed_strategy)]
+    own = [
+        p
+        for p in inspect.signature(EpisodicTrainer.__init__).parameters.values()
+        if p.name != "strategy" and p.kind is not inspect.Parameter.VAR_KEYWORD
+    ]
+    extra = [
+        inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default)
+        for name, default in getattr(strategy, "defaults", {}).items()
+        if name not in {p.name for p in own}
+    ]
+    trainer.__init__.__signature__ = inspect.Signature([*own, *extra])  # type: ignore[attr-defined]
+    trainer.__doc__ = (
+        f"{trainer.__doc__}\n\n"
+        f"Every argument of :class:`EpisodicTrainer` but ``strategy``, and the strategy's own parameters "
+        f"(:class:`{strategy.__module__}.{strategy.__name__}`):\n\n{inspect.getdoc(strategy)}"
+    )
+
+
+for _thin in (REPS, NDREPS, DREPS):
+    _spell_out_parameters(_thin)
