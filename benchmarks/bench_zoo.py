@@ -188,14 +188,23 @@ def quartiles(values: list[float]) -> tuple[float, float, float]:
 
 
 def iqm_interval(values: list[float], reps: int = 2000, seed: int = 0) -> tuple[float, float, float]:
-    """rliable's interquartile mean of the runs and its 95 % percentile-bootstrap interval."""
+    """rliable's interquartile mean of the runs and its 95 % percentile-bootstrap interval.
+
+    The bootstrap (arch's, under rliable) ignores the ``random_state`` it is handed and draws from
+    numpy's global generator, so that one is seeded for the call (and put back): the same runs give the
+    same interval."""
     from rliable import library, metrics
 
     scores = {"m": np.asarray(values, dtype=np.float64).reshape(-1, 1)}
-    point, interval = library.get_interval_estimates(
-        scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps,
-        random_state=np.random.RandomState(seed),
-    )  # fmt: skip
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        point, interval = library.get_interval_estimates(
+            scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps,
+            random_state=np.random.RandomState(seed),
+        )  # fmt: skip
+    finally:
+        np.random.set_state(saved)
     return float(point["m"][0]), float(interval["m"][0, 0]), float(interval["m"][1, 0])
 
 

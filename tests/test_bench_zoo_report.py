@@ -61,3 +61,10 @@ def test_runs_reaching_count_scores_not_single_lucky_episodes(bench_zoo: ModuleT
     dreps, ars = bench_zoo.env_table(folder)
     assert "| DREPS | 1 | 32 | 32 | -3.75 | 1/1 | 32 [32, 32] | -3.5 [-3.5, -3.5] |" in dreps
     assert "| ARS (sb3-contrib) | 1 | 32 | 32 | -3.75 | 0/1 | ∞ [∞, ∞] | -5.0 [-5.0, -5.0] |" in ars
+
+
+def test_the_iqm_interval_is_the_same_for_the_same_runs(bench_zoo: ModuleType) -> None:
+    """rliable's bootstrap drew from numpy's global generator: two reports of one folder differed."""
+    pytest.importorskip("rliable")
+    values = [1.0, 5.0, 3.0, 8.0, 2.0]
+    assert bench_zoo.iqm_interval(values) == bench_zoo.iqm_interval(values)
