@@ -3,6 +3,8 @@ Ray actor is replaced and its chunk run again once, a second death is a clear er
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -82,11 +84,27 @@ def _actors(n: int = 2):
     return RayActors(n, "dreps_gym/Multimodal2D-v0", {}, seed=0)
 
 
+def _kill(actor) -> None:
+    """Kill an actor and wait until it is dead: ``ray.kill`` is asynchronous, and a call that reaches a
+    ready actor before the kill does would still run (the run's actors are ready before first use)."""
+    from ray.exceptions import RayActorError
+
+    ray.kill(actor)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            ray.get(actor.pid.remote(), timeout=10)
+        except RayActorError:
+            return
+        time.sleep(0.05)
+    raise AssertionError("the killed actor still answers after 60 s")
+
+
 def test_a_dead_actor_is_replaced_and_its_chunk_run_again(ray_cluster) -> None:
     actors = _actors()
     chunks = [np.full((3, 2), float(k)) for k in range(6)]
     expected = [np.asarray(ray.get(actors.actors[0].evaluate_batch.remote(c))[0]) for c in chunks]
-    ray.kill(actors.actors[0])
+    _kill(actors.actors[0])
     results = actors.map("evaluate_batch", chunks)
     for (rewards, _), want in zip(results, expected, strict=True):
         np.testing.assert_array_equal(rewards, want)
@@ -102,11 +120,11 @@ def test_a_chunk_whose_worker_dies_twice_is_a_clear_error(ray_cluster, monkeypat
 
     def start_dead(self: RayActors):
         actor = start(self)
-        ray.kill(actor)  # every replacement dies as well
+        _kill(actor)  # every replacement dies as well
         return actor
 
     monkeypatch.setattr(RayActors, "_start", start_dead)
-    ray.kill(actors.actors[0])
+    _kill(actors.actors[0])
     with pytest.raises(RuntimeError, match="died twice running chunk 0 of 1"):
         actors.map("evaluate_batch", [np.zeros((2, 2))])
 
