@@ -23,6 +23,7 @@ from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 from stable_baselines3.common.logger import Image
 
 from envs.evaluation import N_EVAL_EPISODES, Evaluation, evaluate_theta, is_step_task
+from trainers.arguments import check_int
 
 #: Tag of the 2-D image in TensorBoard (documented in docs/tensorboard.md).
 IMAGE_TAG = "train/policy_image"
@@ -155,11 +156,9 @@ class EvaluationCallback(BaseCallback):
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        if isinstance(eval_freq, bool) or not isinstance(eval_freq, int) or eval_freq < 1:
-            raise ValueError(f"eval_freq must be a positive number of rollouts, got {eval_freq!r}")
-        if isinstance(n_eval_episodes, bool) or not isinstance(n_eval_episodes, int) or n_eval_episodes < 1:
-            raise ValueError(f"n_eval_episodes must be a positive integer, got {n_eval_episodes!r}")
-        self.eval_freq, self.n_eval_episodes, self.seed = eval_freq, n_eval_episodes, seed
+        self.eval_freq = check_int(eval_freq, "eval_freq", 1)
+        self.n_eval_episodes = check_int(n_eval_episodes, "n_eval_episodes", 1)
+        self.seed = seed
         self.evaluations: list[tuple[int, Evaluation]] = []
         self._wrapper: Any = None
 

@@ -21,8 +21,8 @@ from envs.evaluation import N_FINAL_EPISODES, Evaluation
 
 def evaluate(
     model_path: str | Path, n_episodes: int = N_FINAL_EPISODES, seed: int = 0, env_id: str | None = None
-) -> tuple[str, Evaluation]:
-    """The task id of the model at ``model_path`` and its policy mean's score."""
+) -> tuple[str, dict[str, Any], Evaluation]:
+    """The task id of the model at ``model_path``, its ``gym.make`` options and its policy mean's score."""
     import gymnasium as gym
 
     from envs import checks
@@ -41,9 +41,9 @@ def evaluate(
         mean = np.asarray(model.policy.mean, dtype=np.float64)
         wrapper = env.unwrapped
         if is_step_task(wrapper):
-            return task, evaluate_theta(wrapper, mean, n_episodes, seed)
+            return task, kwargs, evaluate_theta(wrapper, mean, n_episodes, seed)
         rewards, _ = wrapper.evaluate_batch(np.repeat(mean[None, :], n_episodes, axis=0))
-        return task, Evaluation(np.asarray(rewards, dtype=np.float64), 0)
+        return task, kwargs, Evaluation(np.asarray(rewards, dtype=np.float64), 0)
     finally:
         env.close()
 
@@ -74,12 +74,6 @@ def run(args: argparse.Namespace) -> int:
     from trainers.experiments.replay import model_file
 
     path = model_file(args.model, "evaluate")
-    task, result = evaluate(path, args.n_episodes, args.seed, args.env)
-    print(format_evaluation(task, _inner_id(path), result))
+    task, kwargs, result = evaluate(path, args.n_episodes, args.seed, args.env)
+    print(format_evaluation(task, kwargs.get("env_id"), result))
     return 0
-
-
-def _inner_id(path: Path) -> Any:
-    from trainers.trainer import EpisodicTrainer
-
-    return dict(getattr(EpisodicTrainer.load(path), "env_kwargs", None) or {}).get("env_id")
