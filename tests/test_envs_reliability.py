@@ -498,19 +498,26 @@ def cycle():
     env.step(np.zeros(env.action_space.shape))
     env.close()
 
+def settled(n):
+    # The least RSS over the last few cycles: a leak raises it, one transient allocation
+    # (seen as a 29 MB spike in a single cycle that is gone by the next) does not.
+    readings = []
+    for _ in range(n):
+        cycle()
+        readings.append(rss())
+    return fds(), min(readings[-5:])
+
 warm, cycles = int(sys.argv[1]), int(sys.argv[2])
-for _ in range(warm):
-    cycle()
-before = (fds(), rss())
-for _ in range(cycles):
-    cycle()
-print(*before, fds(), rss())
+before = settled(warm)
+after = settled(cycles)
+print(*before, *after)
 """
 
 
 def test_wam_make_close_cycles_keep_descriptors_and_memory_flat() -> None:
     """Each make/step/close of the PyBullet task connects and disconnects a physics server: nothing may
-    stay behind. In a fresh process (a clean RSS signal): 10 warm-up cycles, then 50 more.
+    stay behind. In a fresh process (a clean RSS signal): 10 warm-up cycles, then 50 more, each side
+    read as the least RSS over its last 5 cycles.
     ``python -c "$WAM_CYCLES" 10 500`` gives the 500-cycle figure."""
     pytest.importorskip("pybullet")
     root = Path(__file__).resolve().parents[1]
