@@ -133,12 +133,23 @@ def check_seed(value: object, name: str = "seed") -> int | None:
     return int(value)
 
 
+class NotAnIntegerError(TypeError, ValueError):
+    """A count that is not an integer (``2.5``, ``"3"``, ``True``): a ``TypeError`` by Python's convention
+    for a wrong type, and a ``ValueError`` for the callers that treat every bad argument as one."""
+
+
 def check_count(value: object, name: str, minimum: int = 0, maximum: int | None = None) -> int:
-    """An integer in ``[minimum, maximum]`` (a float such as 2.5 or 2.0 is refused: counts are not
-    rounded). ``maximum`` is one of the documented bounds of :mod:`dreps_gym.limits`."""
+    """An integer in ``[minimum, maximum]``: the one integer check of the core, the envs and the trainer.
+
+    A float such as 2.5 or even 2.0 is refused (counts are not rounded), and so is a bool (``True`` is
+    not a count): both raise :class:`NotAnIntegerError`. Out of range is a ``ValueError``. ``maximum`` is
+    one of the documented bounds of :mod:`dreps_gym.limits`.
+    """
     bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum:,}]"
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer {bound}, got {type(value).__name__} {short_repr(value)}")
+        raise NotAnIntegerError(
+            f"{name} must be an integer {bound}, got {type(value).__name__} {short_repr(value)}"
+        )
     if value < minimum or (maximum is not None and value > maximum):
         raise ValueError(f"{name} must be an integer {bound}, got {short_repr(value)}")
     return int(value)

@@ -29,16 +29,6 @@ def real(
     return number
 
 
-def integer(name: str, value: object, low: int, high: int | None = None) -> int:
-    """``value`` as an int in ``[low, high]``; a float such as 2.7 (or even 2.0) is a ``TypeError``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
-    if value < low or (high is not None and value > high):
-        bound = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ValueError(f"{name} must be an integer {bound}, got {value!r}")
-    return int(value)
-
-
 def flag(name: str, value: object) -> bool:
     """``value`` as a bool (numpy bools accepted); anything else is a ``TypeError``."""
     if not isinstance(value, (bool, np.bool_)):

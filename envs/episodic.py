@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ClosedEnvironmentError
 
-from envs import checks
+from dreps_gym.validation import check_count
 
 BatchInfo = dict[str, np.ndarray]
 
@@ -170,9 +170,9 @@ class EpisodicEnv(gym.Env[np.ndarray, np.ndarray]):
         ``theta`` (checked and clipped like an action), evenly spaced in time — for tasks with a motion to
         watch (the WAM tasks); ``render()`` shows only the end of a rollout. Needs no ``render_mode``."""
         self.ensure_open("render_trajectory")
-        n_frames = checks.integer("n_frames", n_frames, 2, 1000)
-        width = checks.integer("width", width, 16, 2048)
-        height = checks.integer("height", height, 16, 2048)
+        n_frames = check_count(n_frames, "n_frames", 2, 1000)
+        width = check_count(width, "width", 16, 2048)
+        height = check_count(height, "height", 16, 2048)
         thetas = self.check_actions(theta)
         if len(thetas) != 1:
             raise ValueError(f"theta must be one parameter vector, got {len(thetas)}")

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from envs import checks
+from dreps_gym.validation import check_count
 
 #: Evaluation episode seeds start here; training episode seeds are drawn from ``[0, 2**31 - 1)``.
 EVAL_SEED_START = 2**31
@@ -86,8 +86,8 @@ def evaluation_seeds(run_seed: int | None, n_episodes: int) -> np.ndarray:
     Consecutive seeds from an offset the run seed fixes, wrapped inside ``[2**31, 2**32)``: disjoint
     from every training seed, different between runs, and nested (a run's 10 are the first of its 100).
     """
-    n_episodes = checks.integer("n_eval_episodes", n_episodes, 1, _MAX_EVAL_EPISODES)
-    seed = 0 if run_seed is None else checks.integer("seed", run_seed, 0)
+    n_episodes = check_count(n_episodes, "n_eval_episodes", 1, _MAX_EVAL_EPISODES)
+    seed = 0 if run_seed is None else check_count(run_seed, "seed", 0)
     offset = int(np.random.default_rng([seed, 0xE7A1]).integers(0, _SPAN))
     return EVAL_SEED_START + (offset + np.arange(n_episodes, dtype=np.int64)) % _SPAN
 

@@ -6,6 +6,7 @@ import numpy as np
 from gymnasium import spaces
 
 from dreps_gym.limits import MAX_DIM, MAX_OPTIMA
+from dreps_gym.validation import check_count
 from envs import checks
 from envs.episodic import BatchInfo, EpisodicEnv
 from envs.render import ELLIPSE_COLOURS, CanvasRenderer, Colour
@@ -32,8 +33,8 @@ def default_optima(dim: int = 2, radius: float = DEFAULT_RADIUS, n_optima: int =
     simplex in the first K − 1 coordinates, so every pair of optima is equally far apart. Either way a
     symmetry of the set maps any optimum onto any other, hence all have the same reward.
     """
-    dim = checks.integer("dim", dim, 2, MAX_DIM)
-    n_optima = checks.integer("n_optima", n_optima, 1, MAX_OPTIMA)
+    dim = check_count(dim, "dim", 2, MAX_DIM)
+    n_optima = check_count(n_optima, "n_optima", 1, MAX_OPTIMA)
     radius = checks.real("radius", radius, 0.0, ACTION_LIMIT / 2, strict_low=True)
     optima = np.zeros((n_optima, dim))
     if n_optima <= 3 or dim < n_optima - 1:

@@ -65,6 +65,7 @@ from dreps_gym.limits import (
     MAX_WORKERS,
 )
 from dreps_gym.registration import check_env_id
+from dreps_gym.validation import check_count
 from envs import checks
 from envs.episodic import BatchInfo, EpisodicEnv
 from envs.normalizer import RunningNormalizer, observation_statistics
@@ -527,15 +528,15 @@ def _check_spaces(env: gym.Env) -> None:
 
 def _max_steps(env: gym.Env, max_episode_steps: int | None) -> int:
     if max_episode_steps is not None:
-        return checks.integer("max_episode_steps", max_episode_steps, 1, MAX_EPISODE_STEPS)
+        return check_count(max_episode_steps, "max_episode_steps", 1, MAX_EPISODE_STEPS)
     spec_limit = env.spec.max_episode_steps if env.spec is not None else None
     if spec_limit is None:
         raise ValueError("env has no time limit: pass max_episode_steps so that no episode can run forever")
-    return default_horizon(checks.integer("the env's max_episode_steps", spec_limit, 2, MAX_EPISODE_STEPS))
+    return default_horizon(check_count(spec_limit, "the env's max_episode_steps", 2, MAX_EPISODE_STEPS))
 
 
 def _check_options(n_episodes: int, param_bound: float, mode: str | None, num_workers: int) -> None:
-    checks.integer("n_episodes", n_episodes, 1, MAX_EPISODES)
+    check_count(n_episodes, "n_episodes", 1, MAX_EPISODES)
     if (
         isinstance(param_bound, bool)
         or not isinstance(param_bound, (int, float))
@@ -544,7 +545,7 @@ def _check_options(n_episodes: int, param_bound: float, mode: str | None, num_wo
         raise ValueError(f"param_bound must be a finite positive number, got {param_bound!r}")
     if mode not in VECTORIZATION_MODES:
         raise ValueError(f"vectorization_mode must be one of {VECTORIZATION_MODES}, got {mode!r}")
-    checks.integer("num_workers", num_workers, 1, MAX_WORKERS)
+    check_count(num_workers, "num_workers", 1, MAX_WORKERS)
 
 
 def check_timeout(seconds: float) -> float:
@@ -564,6 +565,6 @@ def _check_dimension(policy: Policy, obs_dim: int) -> None:
 
 def _check_sizes(n_basis: int, n_params: int | None) -> None:
     """The policy's sizes, bounded before its feature matrix is allocated (:mod:`dreps_gym.limits`)."""
-    checks.integer("n_basis", n_basis, 2, MAX_BASIS)
+    check_count(n_basis, "n_basis", 2, MAX_BASIS)
     if n_params is not None:
-        checks.integer("n_params", n_params, 1, MAX_DIM)
+        check_count(n_params, "n_params", 1, MAX_DIM)

@@ -161,8 +161,8 @@ def test_more_workers_than_the_cluster_has_cpus_is_refused(ray_cluster) -> None:
 def test_an_actor_that_cannot_start_is_a_clear_error(ray_cluster, monkeypatch) -> None:
     import trainers.remote as remote
 
+    holders = _actors(2)  # both CPUs taken, with the usual start timeout (a loaded machine is slow)
     monkeypatch.setattr(remote, "START_TIMEOUT", 3.0)
-    holders = _actors(2)  # both CPUs taken
     try:
         with pytest.raises(RuntimeError, match="did not start within 3 s: no free CPU"):
             _actors(1)

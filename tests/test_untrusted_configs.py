@@ -53,7 +53,7 @@ CASES = {
             "{id: dreps_gym/Multimodal2D-v0}", "{id: dreps_gym/Multimodal2D-v0, kwargs: {dim: 1000000000}}"
         )
         + "n_rollouts: 10\nstrategies: {reps: {}}\n",
-        r"env\.kwargs: dim must be an integer in \[2, 10000\]",
+        r"env\.kwargs: dim must be an integer in \[2, 10,000\]",
     ),
     "n_optima_past_the_bound": (
         HEAD.replace(
@@ -61,7 +61,7 @@ CASES = {
             "{id: dreps_gym/Multimodal2D-v0, kwargs: {n_optima: 1000000000}}",
         )
         + "n_rollouts: 10\nstrategies: {reps: {}}\n",
-        r"env\.kwargs: n_optima must be an integer in \[1, 1000\]",
+        r"env\.kwargs: n_optima must be an integer in \[1, 1,000\]",
     ),
     "5000_digit_integer": (
         HEAD + "n_rollouts: 10\nseeds: " + "9" * 5000 + "\nstrategies: {reps: {}}\n",
@@ -101,14 +101,14 @@ def test_a_hostile_config_is_one_line_and_exit_2(case: str, tmp_path: Path) -> N
 def test_documented_bounds_are_refused_at_construction_fast() -> None:
     """``gym.make(..., n_optima=10**9)`` never returned before; now it is refused before allocating."""
     start = time.perf_counter()
-    with pytest.raises(ValueError, match=rf"n_optima must be an integer in \[1, {MAX_OPTIMA}\]"):
+    with pytest.raises(ValueError, match=rf"n_optima must be an integer in \[1, {MAX_OPTIMA:,}\]"):
         gym.make("dreps_gym/Multimodal2D-v0", n_optima=10**9)
-    with pytest.raises(ValueError, match=rf"dim must be an integer in \[2, {MAX_DIM}\]"):
+    with pytest.raises(ValueError, match=rf"dim must be an integer in \[2, {MAX_DIM:,}\]"):
         gym.make("dreps_gym/Multimodal2D-v0", dim=MAX_DIM + 1)
     assert time.perf_counter() - start < 5.0
     with pytest.raises(ValueError, match=r"n_rollouts must be an integer in \[1, 100,000\]"):
         EpisodicTrainer("dreps_gym/Multimodal2D-v0", n_rollouts=MAX_POPULATION + 1)
-    with pytest.raises(ValueError, match=r"env_kwargs: dim must be an integer in \[2, 10000\]"):
+    with pytest.raises(ValueError, match=r"env_kwargs: dim must be an integer in \[2, 10,000\]"):
         EpisodicTrainer("dreps_gym/Multimodal2D-v0", env_kwargs={"dim": 10**9})
     strategy = make_strategy("reps", np.zeros(2), np.eye(2), seed=0)
     with pytest.raises(ValueError, match=r"n must be an integer in \[1, 100,000\]"):

@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 
-from dreps_gym.validation import check_count
 from trainers.strategies import STRATEGIES, make_strategy
 
 
@@ -22,11 +21,6 @@ def integral(value: Any) -> Any:
     if isinstance(value, float) and value.is_integer():
         return int(value)
     return value
-
-
-def check_int(value: Any, name: str, minimum: int, maximum: int | None = None) -> int:
-    """An integer in ``[minimum, maximum]`` (bools are refused: ``True`` is not a count)."""
-    return check_count(value, name, minimum, maximum)
 
 
 def canonical_name(name: str) -> str:

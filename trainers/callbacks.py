@@ -22,8 +22,8 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 from stable_baselines3.common.logger import Image
 
+from dreps_gym.validation import check_count
 from envs.evaluation import N_EVAL_EPISODES, Evaluation, evaluate_theta, is_step_task
-from trainers.arguments import check_int
 
 #: Tag of the 2-D image in TensorBoard (documented in docs/tensorboard.md).
 IMAGE_TAG = "train/policy_image"
@@ -156,8 +156,8 @@ class EvaluationCallback(BaseCallback):
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        self.eval_freq = check_int(eval_freq, "eval_freq", 1)
-        self.n_eval_episodes = check_int(n_eval_episodes, "n_eval_episodes", 1)
+        self.eval_freq = check_count(eval_freq, "eval_freq", 1)
+        self.n_eval_episodes = check_count(n_eval_episodes, "n_eval_episodes", 1)
         self.seed = seed
         self.evaluations: list[tuple[int, Evaluation]] = []
         self._wrapper: Any = None

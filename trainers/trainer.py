@@ -57,12 +57,12 @@ from stable_baselines3.common.vec_env import VecEnv
 
 import dreps_gym
 from dreps_gym.limits import DEFAULT_ROLLOUT_TIMEOUT, MAX_COUNT, MAX_ENVS, MAX_POPULATION
+from dreps_gym.validation import check_count
 from envs.wrappers import check_timeout
 from trainers.arguments import (
     build_strategy,
     check_init_mean,
     check_init_std,
-    check_int,
     integral,
     reject_sb3_policy_form,
     reject_strategy_kwarg,
@@ -170,11 +170,11 @@ class EpisodicTrainer(TrainerPersistence):
         **strategy_params: Any,
     ) -> None:
         reject_sb3_policy_form(type(self).__name__, env)
-        self.n_rollouts = check_int(n_rollouts, "n_rollouts", 1, MAX_POPULATION)
-        self.n_envs = check_int(n_envs, "n_envs", 1, MAX_ENVS)
-        self.verbose = check_int(verbose, "verbose", 0)
-        self.seed = None if seed is None else check_int(seed, "seed", 0)
-        self.image_interval = check_int(image_interval, "image_interval", 0)
+        self.n_rollouts = check_count(n_rollouts, "n_rollouts", 1, MAX_POPULATION)
+        self.n_envs = check_count(n_envs, "n_envs", 1, MAX_ENVS)
+        self.verbose = check_count(verbose, "verbose", 0)
+        self.seed = None if seed is None else check_count(seed, "seed", 0)
+        self.image_interval = check_count(image_interval, "image_interval", 0)
         if tensorboard_log is not None and not isinstance(tensorboard_log, (str, Path)):
             raise ValueError(f"tensorboard_log must be a folder path or None, got {tensorboard_log!r}")
         self.tensorboard_log = None if tensorboard_log is None else str(tensorboard_log)
@@ -329,8 +329,8 @@ class EpisodicTrainer(TrainerPersistence):
         counters, logger folder and the strategy's state carry on, so splitting a run gives the same
         result as one call.
         """
-        total_timesteps = check_int(integral(total_timesteps), "total_timesteps", 1)
-        log_interval = check_int(log_interval, "log_interval", 0)
+        total_timesteps = check_count(integral(total_timesteps), "total_timesteps", 1)
+        log_interval = check_count(log_interval, "log_interval", 0)
         if self.env is None:
             raise ValueError("this model has no env: pass one to load(path, env=...) or call set_env(env)")
         tb_log_name = tb_log_name or self._run_name()  # in callbacks' locals (StopTrainingOnMaxEpisodes)
@@ -589,7 +589,7 @@ class EpisodicTrainer(TrainerPersistence):
         """
         if seed is None:
             return
-        self.seed = check_int(seed, "seed", 0)
+        self.seed = check_count(seed, "seed", 0)
         rng = getattr(self.strategy, "_rng", None)
         if isinstance(rng, np.random.Generator):  # seeded in place: pycma's sampler holds this generator
             rng.bit_generator.state = np.random.default_rng(self.seed).bit_generator.state

@@ -17,6 +17,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ClosedEnvironmentError
 
+from dreps_gym.validation import check_count
 from envs import checks
 from envs.dmp import DMP
 from envs.episodic import BatchInfo, EpisodicEnv
@@ -149,7 +150,7 @@ class WamBottlesEnv(EpisodicEnv):
         n_basis: int = N_BASIS,
     ) -> None:
         super().__init__(render_mode)
-        self.n_basis = checks.integer("n_basis", n_basis, 2, MAX_BASIS)
+        self.n_basis = check_count(n_basis, "n_basis", 2, MAX_BASIS)
         self.reward_kind = checks.choice("reward", reward, REWARDS)
         self.backend = checks.choice("backend", backend, BACKENDS)
         along_scale = checks.real("along_scale", along_scale, 0.0, MAX_SCALE)

@@ -22,6 +22,7 @@ import numpy as np
 from gymnasium import spaces
 from scipy.optimize import least_squares
 
+from dreps_gym.validation import check_count
 from envs import checks
 from envs.dmp import DMP
 from envs.episodic import BatchInfo, EpisodicEnv
@@ -346,7 +347,7 @@ class WamCircleEnv(EpisodicEnv):
         info_paths: bool = False,
     ) -> None:
         super().__init__(render_mode)
-        self.demo_seed = checks.integer("demo_seed", demo_seed, 0)
+        self.demo_seed = check_count(demo_seed, "demo_seed", 0)
         self.wrist_scale = checks.real("wrist_scale", wrist_scale, 0.0, MAX_WRIST_SCALE, strict_low=True)
         self.joint_scale = checks.real("joint_scale", joint_scale, 0.0, MAX_JOINT_SCALE, strict_low=True)
         self.acceleration_weight = checks.real("acceleration_weight", acceleration_weight, 0.0, 1e6)

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from dreps_gym.validation import check_count
 from envs.evaluation import N_FINAL_EPISODES, Evaluation
 
 
@@ -25,14 +26,13 @@ def evaluate(
     """The task id of the model at ``model_path``, its ``gym.make`` options and its policy mean's score."""
     import gymnasium as gym
 
-    from envs import checks
     from envs.evaluation import evaluate_theta, is_step_task
     from trainers.experiments.replay import task_of
     from trainers.rollouts import importable_id
     from trainers.trainer import EpisodicTrainer
 
-    n_episodes = checks.integer("n_episodes", n_episodes, 1, 100_000)
-    seed = checks.integer("seed", seed, 0)
+    n_episodes = check_count(n_episodes, "n_episodes", 1, 100_000)
+    seed = check_count(seed, "seed", 0)
     task, kwargs = task_of(EpisodicTrainer.load(model_path), env_id, None)
     env = gym.make(importable_id(task), **kwargs)
     try:

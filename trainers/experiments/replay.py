@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from dreps_gym.validation import check_count
 from trainers.experiments.video import VIDEO_SUFFIXES, fit_frames, frame_indices, write_png, write_video
 
 #: The dreps-gym task of a model file, when its id is not stored: told apart by the saved env options,
@@ -78,16 +79,15 @@ def replay(
     :returns: ``{"env_id", "env_kwargs", "mean": {reward and info}, "samples": [...], "out", "frames"}``
         plus, for Gymnasium envs, ``"episodes"`` (return and length of each).
     """
-    from envs import checks
     from trainers.trainer import EpisodicTrainer
 
-    n_samples = checks.integer("n_samples", n_samples, 0, 10_000)
-    seed = checks.integer("seed", seed, 0)
+    n_samples = check_count(n_samples, "n_samples", 0, 10_000)
+    seed = check_count(seed, "seed", 0)
     if fps is not None:
-        fps = checks.integer("fps", fps, 1, 100)
-    n_episodes = checks.integer("n_episodes", n_episodes, 1, 10_000)
+        fps = check_count(fps, "fps", 1, 100)
+    n_episodes = check_count(n_episodes, "n_episodes", 1, 10_000)
     if n_frames is not None:
-        n_frames = checks.integer("n_frames", n_frames, 2, 10_000)
+        n_frames = check_count(n_frames, "n_frames", 2, 10_000)
     model_path = model_file(model_path)
     model = EpisodicTrainer.load(model_path)
     env_id, kwargs = task_of(model, env_id, backend)
