@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
@@ -119,6 +120,30 @@ def test_help_explains_commands_and_config() -> None:
         assert text in compare_help
     version = run_cli("--version")
     assert version.returncode == 0 and version.stdout.startswith("dreps-gym 0.")
+
+
+def test_every_command_is_a_registered_module_importing_only_the_standard_library() -> None:
+    """The parser has exactly the commands of ``COMMANDS``, each a module's ``add_arguments``/``run``;
+    the command modules load no numpy, torch or SB3 until they run (``--help`` stays fast)."""
+    import importlib
+
+    from trainers.cli import COMMANDS, build_parser
+
+    parser = build_parser()
+    (sub,) = [action for action in parser._actions if isinstance(action, argparse._SubParsersAction)]
+    assert list(sub.choices) == [name for name, _, _ in COMMANDS]
+    for name, module, _ in COMMANDS:
+        command = importlib.import_module(module)
+        assert sub.choices[name].get_default("func") is command.run
+        assert callable(command.add_arguments)
+    modules = [module for _, module, _ in COMMANDS if module.startswith("trainers.experiments.commands.")]
+    assert len(modules) == 4  # train, compare, plot, validate
+    code = f"import sys; {'; '.join(f'import {m}' for m in modules)}; print(sorted(sys.modules))"
+    loaded = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT
+    ).stdout
+    for heavy in ("'numpy'", "'torch'", "'stable_baselines3'", "'yaml'", "'trainers.experiments.jobs'"):
+        assert heavy not in loaded, heavy
 
 
 def test_user_errors_are_one_line_naming_file_and_key(tmp_path: Path) -> None:

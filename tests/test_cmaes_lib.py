@@ -152,7 +152,7 @@ def test_the_bench_line_up_and_harness_run_them_at_population_n() -> None:
 
 
 def test_train_env_reads_their_sections_and_compare_runs_them_by_name(tmp_path: Path) -> None:
-    from trainers.cli import _compare_strategies
+    from trainers.experiments.commands.compare import chosen_strategies
     from trainers.experiments.zoo import zoo_config
 
     table = tmp_path / "table.yml"
@@ -160,10 +160,10 @@ def test_train_env_reads_their_sections_and_compare_runs_them_by_name(tmp_path: 
     config, _ = zoo_config(ENV_ID, "sep-cma", table_path=table)
     assert config["strategies"] == {"sep-cma": {"popsize": 6}}
     cfg = {"strategies": {"dreps": {}}}
-    assert _compare_strategies(cfg, ["lra-cma", "dreps"], False, ["dreps"]) == ["lra-cma", "dreps"]
+    assert chosen_strategies(cfg, ["lra-cma", "dreps"], False, ["dreps"]) == ["lra-cma", "dreps"]
     assert cfg["strategies"] == {"dreps": {}, "lra-cma": {}}  # a registered name runs with its defaults
     with pytest.raises(ValueError, match="'cma' is neither in the config"):
-        _compare_strategies(cfg, ["cma"], False, ["dreps"])
+        chosen_strategies(cfg, ["cma"], False, ["dreps"])
 
 
 def test_a_hand_edited_model_file_is_one_error_naming_the_file_and_the_field(tmp_path: Path) -> None:

@@ -10,4 +10,6 @@ Nothing but the command line (:mod:`trainers.cli`) imports this package. One mod
 * :mod:`~trainers.experiments.plotting`: learning-curve figures from ``curves.csv``;
 * :mod:`~trainers.experiments.replay`: replay a saved model, write a GIF or PNG;
 * :mod:`~trainers.experiments.bench`: the fixed-target benchmark harness (ERT, ECDF, COCO's bbob).
+* :mod:`~trainers.experiments.commands`: the ``train``, ``compare``, ``plot`` and ``validate`` commands
+  and the options they share (``replay``, ``evaluate``, ``tune`` and ``bench`` keep theirs in their module).
 """
