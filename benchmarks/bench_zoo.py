@@ -144,8 +144,7 @@ def run_evotorch(config: dict[str, Any], method: str, seed: int) -> Any:
 
 def sweep_evotorch(env_id: str, methods: list[str], seeds: int, episodes: int | None, out: Path) -> None:
     """EvoTorch's runs missing from ``out/evotorch.csv``, one at a time (each row block appended)."""
-    from trainers.experiments.compare import append_rows
-    from trainers.experiments.jobs import CSV_COLUMNS, curve_rows
+    from trainers.experiments.jobs import append_curve
     from trainers.experiments.plotting import read_curves
 
     config = table_config(env_id, ["dreps"], episodes)
@@ -156,7 +155,7 @@ def sweep_evotorch(env_id: str, methods: list[str], seeds: int, episodes: int | 
         for method in methods:
             if (method, seed) not in done:
                 result = run_evotorch(config, method, seed)
-                append_rows(path, curve_rows(result), header=CSV_COLUMNS)
+                append_curve(path, result)
                 print(f"{env_id} {method} seed {seed}: final {result.curve[-1][1]:.1f}", flush=True)
 
 
@@ -227,9 +226,9 @@ def env_curves(folder: Path) -> dict[str, list[Any]]:
 
 
 def env_table(folder: Path) -> list[str]:
-    import json
+    from trainers.experiments.folders import read_run_json
 
-    meta = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+    meta = read_run_json(folder / "run.json")
     threshold, budget = meta["threshold"], meta["n_rollouts"] * meta["updates"]
     runs = env_curves(folder)
     lines = []

@@ -3,8 +3,7 @@
 # action = clip(W (obs - mu) / sigma + b), 2 observations x 1 action + 1 bias = 3 parameters, with ARS'
 # running observation normalisation. Success = return of the policy mean >= 90 (the goal reached with
 # little action cost; pycma reaches about 99 within 150 episodes).
-#   python -m dreps_gym compare configs/mountaincar.yaml
-#   python benchmarks/bench_gym.py mountaincar       # curves vs episodes and env steps, episodes to 90
+#   python -m dreps_gym compare configs/mountaincar.yaml --with-sb3  # episodes and env steps to 90, best sample
 name: mountaincar
 description: "MountainCarContinuous-v0, linear policy (3 parameters), DREPS vs REPS vs CMA-ES vs ARS"
 env: {id: dreps_gym/MountainCarContinuous-linear-v0, kwargs: {}}

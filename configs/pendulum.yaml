@@ -1,5 +1,5 @@
 # Pendulum-v1 behind the episodic wrapper: a SMOKE TEST, not a benchmark. A linear policy of
-# (cos, sin, angular velocity) cannot swing the pendulum up (about -1,050 at best, measured with benchmarks/bench_gym.py);
+# (cos, sin, angular velocity) cannot swing the pendulum up (about -1,050 at best in an earlier sweep);
 # the config checks that every method runs on a 200-step task with random start states (common random
 # numbers inside a batch: all rows share the batch's episode seeds). 3 x 1 + 1 = 4 parameters.
 #   python -m dreps_gym compare configs/pendulum.yaml --quick

@@ -5,8 +5,7 @@
 # 0.01: 2 episodes per update) on Swimmer-v5 itself; everyone gets the same 400-episode budget and seeds.
 # Measured (5 seeds, see the README): episodes until the policy mean first reaches 325, median: CMA-ES 220,
 # REPS 280, DREPS 380 (4/5 runs each); ARS V2 reached it in 1/5 runs within 400 episodes.
-#   python benchmarks/bench_gym.py swimmer --seeds 5
-#   python -m dreps_gym compare configs/swimmer.yaml
+#   python -m dreps_gym compare configs/swimmer.yaml --with-sb3      # ARS is an SB3 agent: opt-in
 name: swimmer
 description: "Swimmer-v5, linear policy (18 parameters), DREPS vs CMA-ES vs ARS, threshold 325"
 env: {id: dreps_gym/Swimmer-linear-v0, kwargs: {}}

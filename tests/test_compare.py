@@ -42,6 +42,8 @@ def test_quick_compare_writes_the_four_outputs(config_path: Path, tmp_path: Path
         else:  # the initial policy and two updates of N rollouts
             assert own == [0, config["n_rollouts"], budget], name
     assert len({row["reward"] for row in rows if row["update"] == "0"}) == 1  # one shared start, SB3 too
+    sb3 = {"ppo", "sac", "td3", "a2c"}  # their candidates' returns are not seen: no best sample
+    assert all((row["best_sample"] == "") == (row["strategy"] in sb3) for row in rows)
     assert all(float(row["wall_time"]) >= 0 and int(row["env_steps"]) >= int(row["rollouts"]) for row in rows)
     assert (tmp_path / "curves.png").stat().st_size > 10_000
     summary = (tmp_path / "summary.md").read_text()

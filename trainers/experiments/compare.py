@@ -3,14 +3,16 @@
 Outputs in ``out``:
 
 - ``tb/``: one TensorBoard run per (strategy, seed), ``<strategy>_seed<N>_1``, ours and SB3's side by side;
-- ``curves.csv``: ``strategy, seed, update, rollouts, reward, env_steps, wall_time`` — the reward of the
-  policy mean after each update, update 0 being the initial policy mean (for every strategy, SB3 agents
-  included); ``env_steps`` counts underlying environment steps (= rollouts on one-step envs) and
-  ``wall_time`` the seconds since the run started, worker start-up excluded. Each run's rows are appended
-  in one locked write as soon as it finishes;
+- ``curves.csv``: :data:`~trainers.experiments.jobs.CSV_COLUMNS` — the reward of the policy mean after
+  each update, update 0 being the initial policy mean (for every strategy, SB3 agents included);
+  ``env_steps`` counts underlying environment steps (= rollouts on one-step envs), ``wall_time`` the
+  seconds since the run started, worker start-up excluded; the policy mean's scores on a step env; the
+  best sampled return so far. Each run's rows are appended in one locked write as soon as it finishes
+  (:func:`~trainers.experiments.jobs.append_curve`, the one writer; ``plotting.read_curves`` the reader);
 - ``failures.csv``: ``strategy, seed, kind, error`` of every job that raised, died or timed out;
 - ``curves.png``: median and inter-quartile band per strategy (see :mod:`trainers.experiments.plotting`);
-- ``summary.md``: per strategy, success count, final reward, rollouts to the threshold, wall time; then the
+- ``summary.md``: per strategy, success count, final reward, rollouts and env steps to the threshold (of
+  the policy mean, and rollouts of the best sample), wall time; then the
   failed jobs and, after an interruption, the runs still missing. Rewritten after every finished run;
 - ``headline.md``: the same figures as one sentence and one table with no heading, the fragment README
   shows in a results block (``dreps-gym docs`` copies it there);
@@ -29,7 +31,6 @@ Jobs run in worker processes owned by the runner (``backend="local"``), which it
 from __future__ import annotations
 
 import contextlib
-import csv
 import errno
 import fcntl
 import io
@@ -46,11 +47,10 @@ from typing import Any
 
 import numpy as np
 
-from trainers.experiments.folders import output_folder, read_run_json
+from trainers.experiments.folders import append_rows, csv_text, output_folder, read_run_json
 from trainers.experiments.jobs import (
-    CSV_COLUMNS,
     RunResult,
-    curve_rows,
+    append_curve,
     panel_of,
     reference_record,
     rollouts_to,
@@ -286,7 +286,7 @@ class _Runner:
         self.missing: list[tuple[str, int]] = []
         self.started, self.cpu_started = time.perf_counter(), cpu_seconds()
         self.tb_dir = str(out / "tb")
-        (out / "failures.csv").write_text(",".join(FAILURE_COLUMNS) + "\n", encoding="utf-8")
+        (out / "failures.csv").write_text(csv_text([], FAILURE_COLUMNS), encoding="utf-8")
 
     def run(self, tasks: list[tuple[str, int]], pool: JobPool, job_timeout: float | None) -> None:
         rollouts_per_job = self.config["n_rollouts"] * self.config["updates"]
@@ -311,7 +311,7 @@ class _Runner:
             append_rows(self.out / "failures.csv", _failure_rows(outcome))
         else:
             self.results.append(outcome)
-            append_rows(self.out / "curves.csv", curve_rows(outcome), header=CSV_COLUMNS)
+            append_curve(self.out / "curves.csv", outcome)
         self._write_summary()
 
     def _write_summary(self, interrupted: bool = False) -> list[Curve]:
@@ -345,23 +345,6 @@ def _failure_rows(failure: JobFailure) -> list[list[Any]]:
     return [[failure.strategy, failure.seed, failure.kind, failure.error]]
 
 
-def append_rows(path: Path, rows: list[list[Any]], header: Sequence[str] | None = None) -> None:
-    """Append ``rows`` in one ``write`` under an exclusive lock, header first if the file is new."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    with path.open("a", newline="", encoding="utf-8") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            if header is not None and handle.tell() == 0:
-                writer.writerow(header)
-            writer.writerows(rows)
-            handle.write(buffer.getvalue())
-            handle.flush()
-            os.fsync(handle.fileno())
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-
-
 def summary_markdown(
     curves: Sequence[Curve],
     config: Mapping[str, Any],
@@ -390,8 +373,9 @@ def summary_markdown(
         "",
         f"| strategy | runs | success | final {_what(curves)} (median [IQR]) "
         f"| final {_what(curves)} (mean ± std) "
-        "| median rollouts to threshold | wall time per run (s) |",
-        "|---|---|---|---|---|---|---|",
+        "| median rollouts to threshold | median env steps to threshold "
+        "| median rollouts to threshold, best sample | wall time per run (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     groups = _grouped(curves, list(config["strategies"]))
     lines += [_summary_row(name, runs, threshold) for name, runs in groups.items()]
@@ -446,30 +430,42 @@ def markdown_cell(text: str) -> str:
     return " ".join(str(text).split()).replace("|", "\\|")
 
 
-_SUMMARY_CELLS = ("success", "median", "mean", "rollouts", "wall")
+_SUMMARY_CELLS = ("success", "median", "mean", "rollouts", "steps", "best", "wall")
 _HEADLINE_CELLS = ("success", "median", "rollouts", "wall")
 
 
 def _cells(runs: list[Curve], threshold: float | None) -> dict[str, str]:
     """A strategy's figures over its runs, formatted: summary.md and headline.md show them alike.
 
-    On a step env every figure is of the scores (evaluation means, :meth:`Curve.scored`)."""
+    On a step env every figure is of the scores (evaluation means, :meth:`Curve.scored`), but the best
+    sample's, which is of every update's samples."""
+    best = _median_to(runs, "best_sample", "rollouts", threshold)
     runs = [run.scored() for run in runs]
     finals = np.array([run.reward[-1] for run in runs])
     success = f"{int(np.sum(finals >= threshold))}/{len(runs)}" if threshold is not None else "–"
-    median_rollouts = float(
-        np.median([rollouts_to(r.columns["rollouts"], r.reward, threshold) for r in runs])
-    )
-    shown = "–" if threshold is None else "∞" if math.isinf(median_rollouts) else f"{median_rollouts:g}"
     walls = [run.columns["wall_time"][-1] for run in runs if "wall_time" in run.columns]
     q1, median, q3 = np.percentile(finals, [25, 50, 75])
     return {
         "success": success,
         "median": f"{median:.4g} [{q1:.4g}, {q3:.4g}]",
         "mean": f"{finals.mean():.4g} ± {finals.std():.2g}",
-        "rollouts": shown,
+        "rollouts": _median_to(runs, "reward", "rollouts", threshold),
+        "steps": _median_to(runs, "reward", "env_steps", threshold),
+        "best": best,
         "wall": f"{np.mean(walls):.2f}" if walls else "–",
     }
+
+
+def _median_to(runs: list[Curve], key: str, x: str, threshold: float | None) -> str:
+    """The median over ``runs`` of column ``x`` where column ``key`` first reaches ``threshold``
+    (∞ when that median run never reached it), formatted; "–" without a threshold or when a run lacks
+    either column (an SB3 agent has no best sample, an old file no env steps)."""
+    if threshold is None or not all(key in run.columns and x in run.columns for run in runs):
+        return "–"
+    if not all(np.any(~np.isnan(run.columns[key])) for run in runs):
+        return "–"
+    median = float(np.median([rollouts_to(run.columns[x], run.columns[key], threshold) for run in runs]))
+    return "∞" if math.isinf(median) else f"{median:g}"
 
 
 def cpu_seconds() -> float:

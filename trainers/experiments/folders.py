@@ -8,8 +8,13 @@ starts or any figure is drawn.
 
 from __future__ import annotations
 
+import csv
+import fcntl
+import io
 import json
 import math
+import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -76,3 +81,26 @@ def _number_or_none(value: Any, where: str) -> float | None:
     if not math.isfinite(number):
         raise ValueError(f"{where} must be a finite number, got {str(value)[:40]!r}")
     return number
+
+
+def csv_text(rows: Sequence[Sequence[Any]], header: Sequence[str] | None = None) -> str:
+    """``rows`` (``header`` first) as CSV text: the one serialisation of every CSV file a command writes."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    if header is not None:
+        writer.writerow(header)
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def append_rows(path: Path, rows: Sequence[Sequence[Any]], header: Sequence[str] | None = None) -> None:
+    """Append ``rows`` in one ``write`` under an exclusive lock, header first if the file is new: two
+    processes appending to one file never interleave their rows."""
+    with path.open("a", newline="", encoding="utf-8") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            handle.write(csv_text(rows, header if handle.tell() == 0 else None))
+            handle.flush()
+            os.fsync(handle.fileno())
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)

@@ -24,10 +24,15 @@ from trainers.experiments.plotting import Curve, Panel, plot_panels
 
 CSV_COLUMNS = (
     "strategy", "seed", "update", "rollouts", "reward", "env_steps", "wall_time",
-    "eval_mean", "eval_std", "eval_episodes",
+    "eval_mean", "eval_std", "eval_episodes", "best_sample",
 )  # fmt: skip
 #: The score columns: filled where the policy mean was evaluated (step envs), empty elsewhere.
-EVAL_COLUMNS = CSV_COLUMNS[7:]
+EVAL_COLUMNS = CSV_COLUMNS[7:10]
+#: The best return among the ``rollouts`` θ sampled so far (-inf at update 0); empty for SB3 agents,
+#: whose candidates' returns no callback sees.
+BEST_COLUMN = CSV_COLUMNS[10]
+#: The columns of a curves.csv written before ``best_sample`` existed (``--resume`` upgrades one).
+PREVIOUS_COLUMNS = CSV_COLUMNS[:10]
 _CURVE_COLUMNS = CSV_COLUMNS[2:7]
 #: TensorBoard points per run, for ``train`` and ``compare`` alike: a point every ⌈updates / TB_POINTS⌉
 #: updates, plus the first and the last. Each dump flushes the event file (1–3 ms), which over the
@@ -53,6 +58,8 @@ class RunResult:
     extra: dict[str, Any] = field(default_factory=dict)
     #: rollouts -> (mean, sd, episodes) of the evaluation of the policy mean at that curve point
     evaluations: dict[int, tuple[float, float, int]] = field(default_factory=dict)
+    #: per curve point, the best sampled return so far (empty: not observed, as for SB3 agents)
+    best_samples: list[float] = field(default_factory=list)
 
     @property
     def final_reward(self) -> float:
@@ -67,6 +74,8 @@ class RunResult:
         columns = dict(zip(CSV_COLUMNS[2:], rows.T, strict=True))
         if not self.evaluations:
             columns = {key: value for key, value in columns.items() if key not in EVAL_COLUMNS}
+        if not self.best_samples:
+            del columns[BEST_COLUMN]
         return Curve(self.strategy, self.seed, columns)
 
     def rollouts_to(self, threshold: float | None) -> float:
@@ -226,11 +235,13 @@ def _train_episodic(job: _Job) -> RunResult:
     # rollouts, env steps and time when the policy that drew this batch came to be (the rollouts counted,
     # not derived from the batch size, which an IPOP restart changes during the update)
     previous: list[Any] = [0, 0, 0.0]
+    best = _BestSample()
 
     def record(locals_: dict[str, Any]) -> None:
         # the reward of the mean of the policy that drew this batch, i.e. after the previous update
         curve.append((previous[0], float(locals_["policy_mean_reward"]), previous[1], previous[2]))
         previous[:] = [model.num_timesteps, trace.env_steps, trace.elapsed()]
+        best.point(locals_["rewards"])
 
     interrupted = complete = False
     try:
@@ -260,9 +271,31 @@ def _train_episodic(job: _Job) -> RunResult:
             model.get_env().close()
     result = _result(strategy, seed, curve, run_dir)
     result.evaluations = evaluations
+    result.best_samples = best.points(len(curve))
     if interrupted:
         raise RunInterrupted(result if curve else None)
     return result
+
+
+class _BestSample:
+    """The best sampled return before each curve point: a point's policy drew the batch after it, so
+    point k sees batches 0..k-1 (-inf at point 0), and a point after the last batch sees them all."""
+
+    def __init__(self) -> None:
+        self.best = -math.inf
+        self.before: list[float] = []
+
+    def point(self, rewards: Any) -> None:
+        """A curve point was recorded for the batch ``rewards`` (which counts for the next point on)."""
+        self.before.append(self.best)
+        finite = np.asarray(rewards, dtype=np.float64)
+        finite = finite[np.isfinite(finite)]
+        if finite.size:
+            self.best = max(self.best, float(finite.max()))
+
+    def points(self, n_points: int) -> list[float]:
+        """One value per curve point: the points closing the curve after the last batch see every batch."""
+        return self.before[:n_points] + [self.best] * max(0, n_points - len(self.before))
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -473,14 +506,11 @@ def read_run_folder(folder: Path) -> tuple[list[Curve], dict[str, Any]]:
 def write_run_folder(config: Mapping[str, Any], result: RunResult, run_dir: Path) -> None:
     """``train``'s outputs beside model.zip: ``curves.csv`` and ``run.json`` as a comparison writes them
     (so ``plot`` re-draws any run folder) and ``curve.png`` with the optimum and demonstration lines."""
-    import csv
     import json
 
     run_dir.mkdir(parents=True, exist_ok=True)
-    with (run_dir / "curves.csv").open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(CSV_COLUMNS)
-        writer.writerows(curve_rows(result))
+    (run_dir / "curves.csv").unlink(missing_ok=True)
+    append_curve(run_dir / "curves.csv", result)
     meta = {"name": config["name"], "threshold": config.get("threshold"), **reference_record(config)}
     (run_dir / "run.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
     title = f"{config['name']}: {result.strategy}, seed {result.seed}"
@@ -501,14 +531,24 @@ def _result(
     )
 
 
+def append_curve(path: Path, result: RunResult) -> None:
+    """Append one run's rows to a ``curves.csv`` in one locked write, the header first when the file is
+    new: the one writer of the format (``compare``, ``train`` and the benchmark scripts call it)."""
+    from trainers.experiments.folders import append_rows
+
+    append_rows(path, curve_rows(result), header=CSV_COLUMNS)
+
+
 def curve_rows(result: RunResult) -> list[list[Any]]:
+    """One run's ``curves.csv`` rows, in :data:`CSV_COLUMNS` order."""
     steps = result.env_steps or [r for r, _ in result.curve]
     times = result.wall_times or [math.nan] * len(result.curve)
+    bests = result.best_samples or [None] * len(result.curve)
     return [
         [result.strategy, result.seed, update, rollouts, f"{reward:.10g}", step, f"{wall:.4f}",
-         *_eval_cells(result.evaluations.get(int(rollouts)))]
-        for update, ((rollouts, reward), step, wall) in enumerate(
-            zip(result.curve, steps, times, strict=True)
+         *_eval_cells(result.evaluations.get(int(rollouts))), "" if best is None else f"{best:.10g}"]
+        for update, ((rollouts, reward), step, wall, best) in enumerate(
+            zip(result.curve, steps, times, bests, strict=True)
         )
     ]  # fmt: skip
 

@@ -45,8 +45,12 @@ STATS: dict[str, str] = {
     "seeds": "one line per seed",
 }
 _COLUMNS = ("update", "rollouts", "reward", "env_steps", "wall_time")
-#: Filled only where the policy mean was scored; an empty cell reads as NaN.
-_SCORE_COLUMNS = ("eval_mean", "eval_std", "eval_episodes")
+#: Filled only where the policy mean was scored, and the best sample where the run saw its samples; an
+#: empty cell reads as NaN.
+_SCORE_COLUMNS = ("eval_mean", "eval_std", "eval_episodes", "best_sample")
+#: The Gymnasium sweeps of an earlier script named the rollouts column ``episodes`` (one rollout is one
+#: episode on those envs); their committed curves.csv files read as any other.
+_RENAMED = {"episodes": "rollouts"}
 _LINE_STYLES = ("-", "--", "-.", ":")
 #: Fixed styles of the built-in strategies and agents (matplotlib's tab10 colours); other names get a
 #: colour and line style from a hash of the name, the same in every figure.
@@ -123,13 +127,16 @@ def strategy_style(name: str) -> tuple[str, str]:
 
 def read_curves(path: str | Path) -> list[Curve]:
     """The runs of a ``curves.csv``. Files from before ``env_steps``/``wall_time`` existed still load
-    (those columns are then absent, and only the ``rollouts``/``updates`` axes can be drawn)."""
+    (those columns are then absent, and only the ``rollouts``/``updates`` axes can be drawn), and so do
+    those naming the rollouts ``episodes`` (:data:`_RENAMED`)."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no curves.csv at {path}")
     rows: dict[tuple[str, int], list[dict[str, str]]] = {}
     with path.open(newline="", encoding="utf-8") as handle:
         reader = csv.DictReader(handle)
+        if reader.fieldnames is not None and "rollouts" not in reader.fieldnames:
+            reader.fieldnames = [_RENAMED.get(name, name) for name in reader.fieldnames]
         missing = {"strategy", "seed", "update", "rollouts", "reward"} - set(reader.fieldnames or ())
         if missing:
             raise ValueError(f"{path}: not a curves.csv (missing columns {', '.join(sorted(missing))})")

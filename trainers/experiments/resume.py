@@ -10,15 +10,17 @@ wall times that never decrease, finite rewards and finite wall times that are no
 bad row is removed from the file and redone; a row that belongs to no run of this comparison (garbage,
 too few columns to name one, another strategy or seed) is dropped. Each is said in the summary.
 
-Columns are found by name in the header, which must be :data:`CSV_COLUMNS`; columns beyond the ones
-checked here are carried along unchecked.
+Columns are found by name in the header, which must be :data:`CSV_COLUMNS`; a file written before the
+``best_sample`` column existed (:data:`PREVIOUS_COLUMNS`) is upgraded, its rows getting an empty
+``best_sample`` (not observed), so an older folder resumes without redoing its runs. The evaluation
+columns are carried along unchecked; a ``best_sample`` must be empty or a number below +inf (-inf before
+the first batch).
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
-import io
 import itertools
 import math
 import os
@@ -28,7 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dreps_gym.limits import MAX_POPULATION
-from trainers.experiments.jobs import CSV_COLUMNS
+from trainers.experiments.folders import csv_text
+from trainers.experiments.jobs import BEST_COLUMN, CSV_COLUMNS, PREVIOUS_COLUMNS
 
 Run = tuple[str, int]
 #: A count column: ASCII digits only (``str.isdigit`` also takes "²", which ``int`` refuses), 18 at most.
@@ -53,6 +56,9 @@ def check_finished_rows(path: Path, expected: Expected) -> tuple[set[Run], list[
     rewritten (atomically) with the kept runs' rows only when something was wrong."""
     with path.open(newline="", encoding="utf-8", errors="replace") as handle:
         rows = list(csv.reader(handle))
+    upgraded = bool(rows) and tuple(rows[0]) == PREVIOUS_COLUMNS
+    if upgraded:
+        rows = _upgrade(rows)
     if not rows or tuple(rows[0]) != CSV_COLUMNS:
         header = ",".join(rows[0])[:80] if rows else "(empty)"
         _rewrite(path, [])
@@ -77,10 +83,19 @@ def check_finished_rows(path: Path, expected: Expected) -> tuple[set[Run], list[
         notes.append(f"{len(garbage)} row(s) of curves.csv that belong to no run were dropped")
     if foreign:
         notes.append(_foreign_note(foreign, expected))
+    if upgraded:
+        notes.append(f"curves.csv predates the {BEST_COLUMN} column: it was added, empty for the runs kept")
     kept = {run for run in runs if run not in problems}
-    if problems or garbage or foreign:
+    if problems or garbage or foreign or upgraded:
         _rewrite(path, [row for run, run_rows in runs.items() if run in kept for _, row in run_rows])
     return kept, notes
+
+
+def _upgrade(rows: list[list[str]]) -> list[list[str]]:
+    """The rows of a file in :data:`PREVIOUS_COLUMNS` under :data:`CSV_COLUMNS`: an empty best sample
+    each (a row of another length stays as it is, and is then found invalid)."""
+    width = len(PREVIOUS_COLUMNS)
+    return [list(CSV_COLUMNS)] + [[*row, ""] if len(row) == width else row for row in rows[1:]]
 
 
 def _foreign_note(foreign: Mapping[Run, int], expected: Expected) -> str:
@@ -127,7 +142,18 @@ def _row_problem(row: list[str]) -> str | None:
             return f"{key} {values[key][:20]!r} is not a number"
         if not math.isfinite(number) or (key == "wall_time" and number < 0):
             return f"{key} is {values[key][:20]}"
-    return None
+    return _best_problem(values[BEST_COLUMN])
+
+
+def _best_problem(cell: str) -> str | None:
+    """Why a ``best_sample`` cell is invalid: empty (not observed) and -inf (nothing sampled yet) are not."""
+    if cell == "":
+        return None
+    try:
+        number = float(cell)
+    except ValueError:
+        return f"{BEST_COLUMN} {cell[:20]!r} is not a number"
+    return None if number < math.inf else f"{BEST_COLUMN} is {cell[:20]}"
 
 
 def _sequence_problem(rows: list[dict[str, str]], budget: int) -> str | None:
@@ -154,11 +180,7 @@ def _decreases(values: Iterable[float]) -> bool:
 
 
 def _rewrite(path: Path, rows: list[list[str]]) -> None:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(CSV_COLUMNS)
-    writer.writerows(rows)
-    write_atomic(path, buffer.getvalue())
+    write_atomic(path, csv_text(rows, CSV_COLUMNS))
 
 
 def write_atomic(path: Path, text: str) -> None:
