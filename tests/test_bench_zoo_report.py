@@ -48,7 +48,7 @@ def test_runs_reaching_count_scores_not_single_lucky_episodes(bench_zoo: ModuleT
         ("ars", 0, 2, 32, -1.0, -5.0, 100),
     ]  # fmt: skip
     lines = [",".join(CSV_COLUMNS)] + [
-        f"{s},{seed},{u},{r},{rew},0,1.0,{m},{'' if m == '' else 1.0},{n}"
+        f"{s},{seed},{u},{r},{rew},0,1.0,{m},{'' if m == '' else 1.0},{n},"  # no best sample
         for s, seed, u, r, rew, m, n in rows
     ]
     (folder / "curves.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -47,7 +47,13 @@ from typing import Any
 
 import numpy as np
 
-from trainers.experiments.folders import append_rows, csv_text, output_folder, read_run_json
+from trainers.experiments.folders import (
+    append_rows,
+    csv_text,
+    output_folder,
+    read_run_json,
+    write_run_json,
+)
 from trainers.experiments.jobs import (
     RunResult,
     append_curve,
@@ -205,7 +211,7 @@ def _prepare_out(
             raise ValueError(f"resume: {out} was run with a different {changed!r}; use another --out")
         record["strategies"] = {**before.get("strategies", {}), **record["strategies"]}  # keep the others'
     record.update(reference_record(config))
-    meta.write_text(json.dumps(record, indent=1), encoding="utf-8")
+    write_run_json(meta, record)
     csv_path = out / "curves.csv"
     if not resume or not csv_path.is_file():
         return set(), []
@@ -464,7 +470,8 @@ def _median_to(runs: list[Curve], key: str, x: str, threshold: float | None) -> 
         return "–"
     if not all(np.any(~np.isnan(run.columns[key])) for run in runs):
         return "–"
-    median = float(np.median([rollouts_to(run.columns[x], run.columns[key], threshold) for run in runs]))
+    hits = [rollouts_to(run.columns[x].tolist(), run.columns[key].tolist(), threshold) for run in runs]
+    median = float(np.median(hits))
     return "∞" if math.isinf(median) else f"{median:g}"
 
 

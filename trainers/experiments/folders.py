@@ -72,6 +72,12 @@ def read_run_json(path: Path) -> dict[str, Any]:
     return meta
 
 
+def write_run_json(path: Path, record: dict[str, Any]) -> None:
+    """Write a folder's ``run.json`` (``compare``'s and ``train``'s alike), the file
+    :func:`read_run_json` reads back."""
+    path.write_text(json.dumps(record, indent=1), encoding="utf-8")
+
+
 def _number_or_none(value: Any, where: str) -> float | None:
     if value is None:
         return None

@@ -506,13 +506,13 @@ def read_run_folder(folder: Path) -> tuple[list[Curve], dict[str, Any]]:
 def write_run_folder(config: Mapping[str, Any], result: RunResult, run_dir: Path) -> None:
     """``train``'s outputs beside model.zip: ``curves.csv`` and ``run.json`` as a comparison writes them
     (so ``plot`` re-draws any run folder) and ``curve.png`` with the optimum and demonstration lines."""
-    import json
+    from trainers.experiments.folders import write_run_json
 
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "curves.csv").unlink(missing_ok=True)
     append_curve(run_dir / "curves.csv", result)
     meta = {"name": config["name"], "threshold": config.get("threshold"), **reference_record(config)}
-    (run_dir / "run.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
+    write_run_json(run_dir / "run.json", meta)
     title = f"{config['name']}: {result.strategy}, seed {result.seed}"
     plot_panels([panel_of(title, [result.to_curve()], meta)], run_dir / "curve.png", stat="seeds")
 
@@ -543,7 +543,7 @@ def curve_rows(result: RunResult) -> list[list[Any]]:
     """One run's ``curves.csv`` rows, in :data:`CSV_COLUMNS` order."""
     steps = result.env_steps or [r for r, _ in result.curve]
     times = result.wall_times or [math.nan] * len(result.curve)
-    bests = result.best_samples or [None] * len(result.curve)
+    bests: list[float | None] = [*result.best_samples] or [None] * len(result.curve)
     return [
         [result.strategy, result.seed, update, rollouts, f"{reward:.10g}", step, f"{wall:.4f}",
          *_eval_cells(result.evaluations.get(int(rollouts))), "" if best is None else f"{best:.10g}"]
