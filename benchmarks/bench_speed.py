@@ -2,9 +2,12 @@
 REPS update for N = 50, D = 20; the default ``dreps`` strategy's whole ``tell`` in its steady state (the
 default reuse of 4N = 200 earlier rollouts, the step-size path) at D = 20 and at D = 300 (the diagonal
 covariance model), each beside pycma's ``tell`` at the same population in the same process; batched
-Multimodal2D evaluation. Targets: the core DREPS update ≤ 2 ms, REPS ≤ 0.5 ms (median over all calls on
-10 independent batches), ≥ 10⁶ θ/s; the default ``tell`` ≤ 2 × pycma's at N = 50, D = 20 and ≤ 20 ms at
-D = 300. The paper's clustering alone took 0.52 s in MATLAB; its ratio to ours is printed.
+Multimodal2D evaluation. The D = 20 ``tell`` is timed on two rewards: the smooth distance to the nearest
+of three optima, and a stepped Rastrigin (whole levels of a shifted Rastrigin function), on which the
+repulsive clusters are found at every update and the KL guard backs off often; how active the clusters
+were is printed. Targets: the core DREPS update ≤ 2 ms, REPS ≤ 0.5 ms (median over all calls on 10
+independent batches), ≥ 10⁶ θ/s; the default ``tell`` ≤ 2 × pycma's at N = 50, D = 20 on both rewards and
+≤ 20 ms at D = 300. The paper's clustering alone took 0.52 s in MATLAB; its ratio to ours is printed.
 
     python benchmarks/bench_speed.py [--out docs/results/speed/core.md]
 """
@@ -21,6 +24,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import argparse
 import time
 from collections import Counter
+from collections.abc import Callable
 from functools import partial
 
 import numpy as np
@@ -33,6 +37,24 @@ from envs.multimodal import MultimodalEnv
 PAPER_CLUSTERING_SECONDS = 0.52
 #: Independent batches timed: the number of clusters found and the guard's path vary between them.
 N_PROBLEMS = 10
+#: ``(thetas, optima) -> rewards``: how a timed ``tell``'s batch is scored.
+Reward = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def nearest_optimum_reward(thetas: np.ndarray, optima: np.ndarray) -> np.ndarray:
+    """Minus the distance to the nearest of ``optima``: smooth away from the borders of the basins."""
+    return -np.min(np.linalg.norm(thetas[:, None] - optima[None], axis=2), axis=1)
+
+
+def stepped_rastrigin_reward(thetas: np.ndarray, optima: np.ndarray) -> np.ndarray:
+    """Minus the whole part of Rastrigin's function about ``optima[0]``: a multi-modal staircase.
+
+    Many rollouts tie, the worst lie apart from the rest, and the repulsive clusters are non-empty at
+    every update: the dual has its most multipliers and the KL guard re-solves it most often here.
+    """
+    shifted = thetas - optima[0]
+    rastrigin = 10.0 * shifted.shape[1] + (shifted * shifted - 10.0 * np.cos(2.0 * np.pi * shifted)).sum(1)
+    return -np.floor(rastrigin)
 
 
 def update_problem(dim: int = 20, n: int = 50, seed: int = 0) -> tuple[Gaussian, np.ndarray, np.ndarray]:
@@ -41,8 +63,7 @@ def update_problem(dim: int = 20, n: int = 50, seed: int = 0) -> tuple[Gaussian,
     policy = Gaussian(np.zeros(dim), np.eye(dim))
     thetas = policy.sample(n, rng)
     optima = rng.normal(scale=1.5, size=(3, dim))
-    rewards = -np.min(np.linalg.norm(thetas[:, None] - optima[None], axis=2), axis=1)
-    return policy, thetas, rewards
+    return policy, thetas, nearest_optimum_reward(thetas, optima)
 
 
 def _pooled_median(functions: list, repeats: int) -> float:
@@ -63,10 +84,12 @@ def main() -> None:
     dreps_s = _pooled_median([partial(dreps_update, *problem) for problem in problems], 50)
     improved = FitRule(rate="ess")  # the default of the dreps strategy (variant="improved")
     improved_s = _pooled_median([partial(dreps_update, *p, fit_rule=improved) for p in problems], 50)
-    strategy_s = _steady_tell("dreps", 20)
-    cma_s = _steady_tell("cmaes", 20)
-    large_s = _steady_tell("dreps", 300)
-    large_cma_s = _steady_tell("cmaes", 300, {"cma_options": {"CMA_diagonal": True}})
+    strategy_s, _ = _steady_tell("dreps", 20)
+    cma_s, _ = _steady_tell("cmaes", 20)
+    stepped_s, stepped_infos = _steady_tell("dreps", 20, reward=stepped_rastrigin_reward)
+    stepped_cma_s, _ = _steady_tell("cmaes", 20, reward=stepped_rastrigin_reward)
+    large_s, _ = _steady_tell("dreps", 300)
+    large_cma_s, _ = _steady_tell("cmaes", 300, {"cma_options": {"CMA_diagonal": True}})
     cluster_s = _pooled_median(
         [
             partial(cluster_samples, thetas, rewards, policy, n_clusters=6, n_low=4, n_high=1)
@@ -96,6 +119,12 @@ def main() -> None:
     )
     print(f"| pycma `tell`, population 50, same process | {cma_s * 1e3:.3f} ms | |")
     print(f"| ratio of the two | {strategy_s / cma_s:.1f}× | ≤ 2× |")
+    print(
+        f"| `dreps` `tell`, stepped Rastrigin (clusters active: {_cluster_activity(stepped_infos)}) "
+        f"| {stepped_s * 1e3:.3f} ms | ≤ 2 × pycma |"
+    )
+    print(f"| pycma `tell` on the stepped Rastrigin, population 50 | {stepped_cma_s * 1e3:.3f} ms | |")
+    print(f"| ratio of the two | {stepped_s / stepped_cma_s:.1f}× | ≤ 2× |")
     print(f"| `dreps` `tell`, D = 300 (diagonal model), user defaults | {large_s * 1e3:.3f} ms | ≤ 20 ms |")
     print(f"| pycma `tell` with `CMA_diagonal`, D = 300, population 50 | {large_cma_s * 1e3:.3f} ms | |")
     print(
@@ -107,10 +136,31 @@ def main() -> None:
     print(f"| Multimodal2D batched evaluation | {1e6 / eval_s / 1e6:.2f} M θ/s | ≥ 1 M θ/s |")
 
 
-def _steady_tell(name: str, dim: int, params: dict | None = None, n: int = 50, updates: int = 40) -> float:
+def _cluster_activity(infos: list[dict]) -> str:
+    """How often the timed updates found repulsive clusters and how often the accepted dual pushed
+    away from them (ν > 0), with the mean numbers of clusters and the guard's rungs."""
+    found = sum(bool(info["clusters_low"]) for info in infos)
+    pushed = sum(float(np.sum(info["nu"])) > 0.0 for info in infos)
+    low = np.mean([len(info["clusters_low"]) for info in infos])
+    high = np.mean([len(info["clusters_high"]) for info in infos])
+    guards = ", ".join(f"{k} {v}" for k, v in Counter(info["guard"] for info in infos).most_common())
+    return (
+        f"repulsors found in {found}/{len(infos)} updates, ν > 0 in {pushed}; {low:.1f} repulsive, "
+        f"{high:.1f} attractive per update; guard: {guards}"
+    )
+
+
+def _steady_tell(
+    name: str,
+    dim: int,
+    params: dict | None = None,
+    n: int = 50,
+    updates: int = 40,
+    reward: Reward = nearest_optimum_reward,
+) -> tuple[float, list[dict]]:
     """Median wall time of a strategy's ``tell`` over ``updates`` updates of ``n`` rollouts on a
-    multi-modal reward, after 8 untimed updates (the reuse buffer full, the step-size path running).
-    pycma's ``tell`` is timed on the same rewards at population ``n``."""
+    multi-modal ``reward``, after 8 untimed updates (the reuse buffer full, the step-size path running),
+    and the timed updates' info dicts. pycma's ``tell`` is timed on the same reward at population ``n``."""
     from trainers.strategies import make_strategy
 
     rng = np.random.default_rng(0)
@@ -118,15 +168,16 @@ def _steady_tell(name: str, dim: int, params: dict | None = None, n: int = 50, u
     strategy = make_strategy(name, np.zeros(dim), np.eye(dim), seed=0, **(params or {}))
     if name == "cmaes":
         strategy = make_strategy(name, np.zeros(dim), np.eye(dim), seed=0, popsize=n, **(params or {}))
-    times = []
+    times, infos = [], []
     for update in range(8 + updates):
         thetas = strategy.ask(n)
-        rewards = -np.min(np.linalg.norm(thetas[:, None] - optima[None], axis=2), axis=1)
+        rewards = reward(thetas, optima)
         start = time.perf_counter()
-        strategy.tell(thetas, rewards)
+        info = strategy.tell(thetas, rewards)
         if update >= 8:
             times.append(time.perf_counter() - start)
-    return float(np.median(times))
+            infos.append(info)
+    return float(np.median(times)), infos
 
 
 if __name__ == "__main__":
