@@ -34,6 +34,8 @@ NON_FINITE = "non-finite gradient or Hessian"
 EVALUATION_LIMIT = "evaluation limit reached"
 #: Objective calls one solve may make (see the module docstring).
 MAX_EVALUATIONS = 60
+#: The message of a solve ended by its caller's ``stop`` test.
+STOPPED = "stopped by the caller's test"
 
 
 class _BudgetExhaustedError(Exception):
@@ -52,19 +54,29 @@ def _counted(objective: Objective, budget: int) -> Objective:
     return counted
 
 
-def _working_step(
-    hessian: np.ndarray, gradient: np.ndarray, rows: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Newton step Δ and multipliers λ of ``min ½ΔᵀHΔ + gᵀΔ s.t. rows·Δ = 0`` (KKT system)."""
-    n, k = gradient.size, rows.shape[0]
-    system = np.zeros((n + k, n + k))
-    system[:n, :n], system[:n, n:], system[n:, :n] = hessian, -rows.T, rows
-    rhs = np.zeros(n + k)
-    rhs[:n] = -gradient
-    _, _, solution, info = _gesv(system, rhs)  # LAPACK directly: this system is at most ~12 × 12
-    if info != 0 or not np.isfinite(solution).all():  # singular: the minimum-norm step (finite input)
-        solution = np.linalg.lstsq(system, rhs, rcond=None)[0]
-    return solution[:n], solution[n:]
+class _WorkingSystem:
+    """The KKT system of one working set, ``[[H, −Rᵀ], [R, 0]]``, whose constraint blocks stay in place
+    while the set does: a Newton iteration only writes the Hessian (with its ridge) and the gradient."""
+
+    def __init__(self, size: int, rows: np.ndarray) -> None:
+        k = rows.shape[0]
+        self.size = size
+        self.matrix = np.zeros((size + k, size + k))
+        self.matrix[:size, size:], self.matrix[size:, :size] = -rows.T, rows
+        self.rhs = np.zeros(size + k)
+        self.diagonal = np.arange(size) * (size + k + 1)  # flat indices of the Hessian block's diagonal
+
+    def step(self, hessian: np.ndarray, gradient: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Newton step Δ and multipliers λ of ``min ½ΔᵀHΔ + gᵀΔ s.t. rows·Δ = 0``, with H ridged by
+        1e-12 of its trace (at least 1e-12) so that a flat direction still has a step."""
+        n, matrix = self.size, self.matrix
+        matrix[:n, :n] = hessian
+        matrix.flat[self.diagonal] += 1e-12 * max(1.0, float(hessian.trace()))
+        np.negative(gradient, out=self.rhs[:n])
+        _, _, solution, info = _gesv(matrix, self.rhs)  # LAPACK directly: at most ~12 × 12
+        if info != 0 or not np.isfinite(solution).all():  # singular: the minimum-norm step (finite input)
+            solution = np.linalg.lstsq(matrix, self.rhs, rcond=None)[0]
+        return solution[:n], solution[n:]
 
 
 def _finite_derivatives(gradient: np.ndarray, hessian: np.ndarray) -> bool:
@@ -82,6 +94,7 @@ def minimize_active_set(
     tol: float = 1e-11,
     released: Sequence[int] = (),
     max_evaluations: int = MAX_EVALUATIONS,
+    stop: Callable[[np.ndarray], bool] | None = None,
 ) -> tuple[np.ndarray, bool, str]:
     """Minimise ``objective`` subject to ``rows @ x ≥ bounds`` from a feasible ``start``.
 
@@ -94,13 +107,14 @@ def minimize_active_set(
     released row the step would cross is blocked and enters the working set as usual).
 
     After ``max_evaluations`` objective calls the solve stops at its last accepted point with
-    :data:`EVALUATION_LIMIT`.
+    :data:`EVALUATION_LIMIT`; at the first accepted point where ``stop(point)`` is true it stops with
+    :data:`STOPPED` (a caller that will discard any solution past some point need not polish one).
     """
     point = np.asarray(start, dtype=np.float64).copy()
     accepted = [point]
     try:
         counted = _counted(objective, max_evaluations)
-        return _minimize(counted, point, rows, bounds, max_iter, tol, released, accepted)
+        return _minimize(counted, point, rows, bounds, max_iter, tol, released, accepted, stop)
     except _BudgetExhaustedError:
         return accepted[-1], False, EVALUATION_LIMIT
 
@@ -114,24 +128,26 @@ def _minimize(
     tol: float,
     released: Sequence[int],
     accepted: list[np.ndarray],
+    stop: Callable[[np.ndarray], bool] | None,
 ) -> tuple[np.ndarray, bool, str]:
-    if (rows @ point < bounds - 1e-9 * (1.0 + np.abs(bounds))).any():
+    product = rows @ point
+    if (product < bounds - 1e-9 * (1.0 + np.abs(bounds))).any():
         return point, False, "infeasible start"
-    active = np.flatnonzero(rows @ point - bounds <= _ACTIVE_TOL * (1.0 + np.abs(bounds)))
+    active = np.flatnonzero(product - bounds <= _ACTIVE_TOL * (1.0 + np.abs(bounds)))
     released_rows = set(released)
     working = [int(row) for row in active if row not in released_rows]
     value, gradient, curvature = objective(point)
+    system = _WorkingSystem(point.size, rows[working])
     for _ in range(max_iter):
         if not _finite_derivatives(gradient, curvature):
             return point, False, NON_FINITE
-        curvature = curvature.copy()
-        curvature.flat[:: point.size + 1] += 1e-12 * max(1.0, float(np.trace(curvature)))
-        step, multipliers = _working_step(curvature, gradient, rows[working])
+        step, multipliers = system.step(curvature, gradient)
         decrement = -float(gradient @ step)
         if decrement <= tol * (1.0 + abs(value)):
             if not working or multipliers.min() >= -1e-10:
                 return point, True, "converged"
             working.pop(int(np.argmin(multipliers)))
+            system = _WorkingSystem(point.size, rows[working])
             continue
         point, (value, gradient, curvature), blocking = _line_search(
             objective, point, (value, gradient, curvature), step, rows, bounds, working
@@ -139,6 +155,9 @@ def _minimize(
         accepted.append(point)
         if blocking is not None:
             working.append(blocking)
+            system = _WorkingSystem(point.size, rows[working])
+        if stop is not None and stop(point):
+            return point, False, STOPPED
     return point, False, "iteration limit reached"
 
 
@@ -152,22 +171,24 @@ def _line_search(
     working: list[int],
 ) -> tuple[np.ndarray, tuple[float, np.ndarray, np.ndarray], int | None]:
     """Backtracking Armijo search along ``step``, capped at the first constraint it would cross."""
-    slack = rows @ point - bounds
     rate = rows @ step
-    blocking_rows = rate < 0.0
-    blocking_rows[working] = False
-    inactive = np.flatnonzero(blocking_rows)
-    limits = -slack[inactive] / rate[inactive] if inactive.size else np.array([])
+    approaching = rate < 0.0
+    approaching[working] = False
     cap, blocking = 1.0, None
-    if limits.size and limits.min() < 1.0:
-        cap, blocking = max(float(limits.min()), 0.0), int(inactive[int(np.argmin(limits))])
+    if approaching.any():
+        slack = rows @ point - bounds
+        limits = np.full(rate.size, np.inf)
+        limits[approaching] = -slack[approaching] / rate[approaching]
+        first = int(np.argmin(limits))
+        if limits[first] < 1.0:
+            cap, blocking = max(float(limits[first]), 0.0), first
     length = cap
     value, gradient = evaluation[0], evaluation[1]
     slope = float(gradient @ step)
     for _ in range(60):
         candidate = point + length * step
         trial = objective(candidate)
-        if np.isfinite(trial[0]) and trial[0] <= value + _ARMIJO * length * slope:
+        if math.isfinite(trial[0]) and trial[0] <= value + _ARMIJO * length * slope:
             return candidate, trial, blocking if length == cap else None
         length *= 0.5
     return point, evaluation, None

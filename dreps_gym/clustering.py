@@ -110,26 +110,34 @@ def var_part_centres(features: np.ndarray, n_clusters: int) -> np.ndarray:
 
 
 def kmeans(features: np.ndarray, n_clusters: int) -> np.ndarray:
-    """Lloyd's k-means from the Var-Part centres; returns labels ``0..c'−1`` (c' ≤ c, no empty cluster)."""
+    """Lloyd's k-means from the Var-Part centres; returns labels ``0..c'−1`` (c' ≤ c, no empty cluster).
+
+    Each pass is a handful of array operations on a few hundred points, so it is written with as few as
+    the arithmetic allows (this runs twice per update): ``|c|² − 2x·c`` is ``|x − c|²`` without the
+    ``|x|²`` every centre shares, the factor −2 is folded into the points once (exactly: a power of two),
+    and the counts come from ``bincount``.
+    """
     centres = var_part_centres(features, n_clusters)
     one_hot = np.eye(centres.shape[0])
+    doubled = -2.0 * features
     labels = np.full(features.shape[0], -1)
+    counts = np.ones(centres.shape[0], dtype=np.int64)
     for _ in range(_MAX_LLOYD_ITER):
-        # |x − c|² without the |x|² every centre shares: the nearest centre is the same
-        distances = np.einsum("ij,ij->i", centres, centres) - 2.0 * (features @ centres.T)
+        distances = doubled @ centres.T
+        distances += np.einsum("ij,ij->i", centres, centres)
         new_labels = distances.argmin(axis=1)
-        if (new_labels == labels).all():
+        if np.array_equal(new_labels, labels):
             break
         labels = new_labels
-        membership = one_hot[labels]
-        counts = membership.sum(axis=0)
-        occupied = counts > 0.0
-        centres = np.where(
-            occupied[:, None], membership.T @ features / np.maximum(counts, 1.0)[:, None], centres
-        )
-    if occupied.all():
+        counts = np.bincount(labels, minlength=centres.shape[0])
+        sums = one_hot[labels].T @ features
+        if counts.all():
+            centres = sums / counts[:, None]
+        else:  # an emptied centre stays where it was
+            centres = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], centres)
+    if counts.all():
         return labels
-    return (occupied.cumsum() - 1)[labels]  # consecutive labels for the occupied centres
+    return (counts > 0).cumsum()[labels] - 1  # consecutive labels for the occupied centres
 
 
 def two_means_upper(values: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ rewards and multipliers jointly), so ``nu_min`` is expressed in units of the bat
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -28,11 +29,11 @@ from typing import Any, Literal
 import numpy as np
 from scipy.optimize import minimize
 
-from dreps_gym.active_set import EVALUATION_LIMIT, NON_FINITE, minimize_active_set
+from dreps_gym.active_set import EVALUATION_LIMIT, NON_FINITE, STOPPED, minimize_active_set
 from dreps_gym.adaptation import PAPER_FIT, FitRule
 from dreps_gym.gaussian import Gaussian, blend, within_reach
 from dreps_gym.limits import MAX_HALVINGS, MAX_KL
-from dreps_gym.numerics import shifted_exp, softmax, solve_lower, symmetric_eigenvalues
+from dreps_gym.numerics import softmax, solve_lower, symmetric_eigenvalues
 from dreps_gym.reps import normalise_rewards, solve_normalised_eta, weights_at_eta
 from dreps_gym.validation import (
     check_count,
@@ -48,6 +49,8 @@ NuSplit = Literal["paper", "equal"]
 LAMBDA_MIN = 1e-6
 #: Box on the normalised multipliers: where the sampled constraints are infeasible the dual is unbounded.
 MULTIPLIER_MAX = 1e4
+#: A solution with a multiplier at this fraction of its box or beyond is reported infeasible.
+_BOXED = 0.99
 ETA_MIN = 1e-9
 #: π's Gaussian part must keep at least this fraction κ of q's precision in every direction
 #: (λ_min of the whitened precision ≥ κ), i.e. repulsion may widen π by at most 1/κ per update.
@@ -89,19 +92,26 @@ class _Dual:
         temperature = float(self.signs @ multipliers)
         if not temperature > 0.0:
             return np.inf, np.full(size, np.nan), np.full((size, size), np.nan)
-        scaled = (self.features @ multipliers + self.rewards) / temperature
-        exponents = scaled - self.log_sampling
-        top, shifted, total = shifted_exp(exponents)
-        weights = shifted / total
-        log_mean = top + float(np.log(total)) - float(np.log(exponents.size))
+        # In place where an array is not needed again: the solver calls this ~10 times per solve on a few
+        # hundred samples, where each temporary costs about as much as the arithmetic.
+        scaled = self.features @ multipliers
+        scaled += self.rewards
+        scaled /= temperature
+        weights = scaled - self.log_sampling  # the exponents s, shifted and exponentiated in place
+        top = float(weights.max())
+        weights -= top
+        np.exp(weights, out=weights)
+        total = float(weights.sum())
+        weights /= total
+        log_mean = top + math.log(total) - math.log(scaled.size)
         value = float(self.linear @ multipliers) + temperature * log_mean
         jacobian = self.features - scaled[:, None] * self.signs
         mean_jacobian = weights @ jacobian
         gradient = self.linear + self.signs * log_mean + mean_jacobian
         if not with_hessian:
             return value, gradient, np.empty((0, 0))
-        centred = jacobian - mean_jacobian
-        return value, gradient, (centred * weights[:, None]).T @ centred / temperature
+        jacobian -= mean_jacobian  # centred
+        return value, gradient, (jacobian * weights[:, None]).T @ jacobian / temperature
 
     def hessian(self, multipliers: np.ndarray) -> np.ndarray:
         return self.evaluate(multipliers)[2]
@@ -426,16 +436,26 @@ def _solve(
     rows, offsets = _constraint_rows(dual, bounds)
     attractor_rows = range(1 + nu_floor.size, start.size)  # ω ≥ 0: attractors usually pull (ω > 0)
     point, success, message = minimize_active_set(
-        dual.evaluate, start, rows, offsets, released=attractor_rows
+        dual.evaluate, start, rows, offsets, released=attractor_rows, stop=_on_box
     )
     if message in (NON_FINITE, EVALUATION_LIMIT):  # the caller falls back to REPS' weights
         return None, False, f"dual solver stopped: {message}"
+    if message == STOPPED:  # a multiplier reached its box: _checked_solution reports it infeasible
+        return _checked_solution(dual, point, bounds, True, "converged")
     if not success:  # a robust general-purpose solver as the second opinion
         try:
             point, success, message = _solve_slsqp(dual, start, bounds)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as err:
             return None, False, f"solver raised {type(err).__name__}: {err}"
     return _checked_solution(dual, point, bounds, success, message)
+
+
+def _on_box(multipliers: np.ndarray) -> bool:
+    """Whether a multiplier has reached its box, where :func:`_checked_solution` calls a solution
+    infeasible: the solve can stop there, as a dual unbounded below (infeasible sampled constraints)
+    does not come back from its box. Measured on the stepped Rastrigin of ``benchmarks/bench_speed.py``:
+    none of 66 solves that reached it came back, and stopping saves a fifth of the dual's evaluations."""
+    return bool((multipliers >= _BOXED * MULTIPLIER_MAX).any())
 
 
 def _constraint_rows(dual: _Dual, bounds: list[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
@@ -477,7 +497,7 @@ def _checked_solution(
     point = np.clip(point, [b[0] for b in bounds], [b[1] for b in bounds])
     if not np.isfinite(dual(point)[0]):
         return None, False, f"dual is not finite at the solution ({message})"
-    if (point >= 0.99 * MULTIPLIER_MAX).any():
+    if _on_box(point):
         return (
             point,
             False,
@@ -570,7 +590,10 @@ def _sample_limited(attempt: Callable[[float, bool, bool], _Attempt], bound: flo
 
 @dataclass(frozen=True)
 class _Attempt:
-    """One rung of the KL guard: the WMLE candidate, its weights, the solver's info and KL(candidate ‖ q)."""
+    """One rung of the KL guard: the WMLE candidate, its weights, the solver's info and KL(candidate ‖ q).
+
+    A rung whose dual failed is not fitted (its candidate is q, its KL infinite): it is never accepted.
+    """
 
     candidate: Gaussian
     weights: np.ndarray
@@ -645,8 +668,11 @@ def update_policy(
             low_bounds = xis * scale if use_low or np.ndim(xis) == 0 else np.asarray(xis)[:0]
             high_bounds = chis if use_high or np.ndim(chis) == 0 else np.asarray(chis)[:0]
             weights, info = _batch_weights(batch, restricted, low_bounds, high_bounds, floor)
-            candidate = fit_rule.fit(thetas, weights, policy)
-            attempts[key] = _Attempt(candidate, weights, info, candidate.kl(policy))
+            if info["success"]:
+                candidate = fit_rule.fit(thetas, weights, policy)
+                attempts[key] = _Attempt(candidate, weights, info, candidate.kl(policy))
+            else:  # never accepted, and the ladder ends on a rung without clusters, which cannot fail
+                attempts[key] = _Attempt(policy, weights, info, np.inf)
         return attempts[key]
 
     has_low, has_high = bool(len(low)), bool(len(high))
