@@ -126,7 +126,7 @@ def kmeans(features: np.ndarray, n_clusters: int) -> np.ndarray:
         distances = doubled @ centres.T
         distances += np.einsum("ij,ij->i", centres, centres)
         new_labels = distances.argmin(axis=1)
-        if np.array_equal(new_labels, labels):
+        if (new_labels == labels).all():
             break
         labels = new_labels
         counts = np.bincount(labels, minlength=centres.shape[0])

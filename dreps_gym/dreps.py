@@ -455,7 +455,7 @@ def _on_box(multipliers: np.ndarray) -> bool:
     infeasible: the solve can stop there, as a dual unbounded below (infeasible sampled constraints)
     does not come back from its box. Measured on the stepped Rastrigin of ``benchmarks/bench_speed.py``:
     none of 66 solves that reached it came back, and stopping saves a fifth of the dual's evaluations."""
-    return bool((multipliers >= _BOXED * MULTIPLIER_MAX).any())
+    return float(multipliers.max()) >= _BOXED * MULTIPLIER_MAX
 
 
 def _constraint_rows(dual: _Dual, bounds: list[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:

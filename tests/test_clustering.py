@@ -114,3 +114,29 @@ def test_var_part_centres_split_the_widest_group_at_its_mean() -> None:
     expected = [[0.0, 0.5], [10.0, 0.5], [30.0, 0.5]]  # x splits at its mean 40/3, then the left group at 5
     np.testing.assert_allclose(sorted(centres.tolist()), expected)
     assert var_part_centres(np.ones((4, 2)), 3).shape == (1, 2)  # identical points: one centre
+
+
+def plain_lloyd(features: np.ndarray, n_clusters: int) -> np.ndarray:
+    """Lloyd's k-means as the textbook writes it (full squared distances, explicit means), from the
+    same Var-Part centres, with the same relabelling of the occupied centres."""
+    centres = var_part_centres(features, n_clusters)
+    labels = np.full(len(features), -1)
+    for _ in range(100):
+        distances = ((features[:, None, :] - centres[None]) ** 2).sum(axis=2)
+        new_labels = distances.argmin(axis=1)
+        if (new_labels == labels).all():
+            break
+        labels = new_labels
+        for c in range(len(centres)):
+            if (labels == c).any():
+                centres[c] = features[labels == c].mean(axis=0)
+    return np.unique(labels, return_inverse=True)[1]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_kmeans_finds_the_labels_of_plain_lloyd(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(scale=3.0, size=(5, 6))
+    features = np.concatenate([c + rng.normal(size=(40, 6)) for c in centres])
+    features[:, -1] = np.floor(features[:, -1])  # a stepped column, as a stepped reward gives
+    np.testing.assert_array_equal(kmeans(features, 6), plain_lloyd(features, 6))

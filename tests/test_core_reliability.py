@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from dreps_gym import Gaussian, cluster_samples, reps_weights, update_policy
-from dreps_gym.active_set import NON_FINITE, minimize_active_set
+from dreps_gym.active_set import NON_FINITE, STOPPED, _WorkingSystem, minimize_active_set
 from dreps_gym.clustering import MIN_SHRINKAGE
 from dreps_gym.dreps import _interpolate_into_bound, dreps_weights
 from dreps_gym.numerics import symmetric_eigenvalues
@@ -76,6 +76,36 @@ def test_non_finite_hessian_stops_the_active_set_before_lapack() -> None:
     point, converged, message = minimize_active_set(overflowing, np.ones(2), np.eye(2), np.zeros(2))
     assert not converged and message == NON_FINITE
     np.testing.assert_array_equal(point, np.ones(2))
+
+
+def test_the_active_set_stops_at_the_first_point_its_callers_test_accepts() -> None:
+    def smooth(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        return float(np.exp(x).sum() - 3.0 * x.sum()), np.exp(x) - 3.0, np.diag(np.exp(x))
+
+    def past_one(x: np.ndarray) -> bool:
+        return bool(x[0] > 1.0)
+
+    start, rows, bounds = np.zeros(2), np.eye(2), np.full(2, -5.0)
+    point, converged, message = minimize_active_set(smooth, start, rows, bounds, stop=past_one)
+    assert not converged and message == STOPPED and past_one(point)
+    optimum, converged, message = minimize_active_set(smooth, start, rows, bounds)
+    assert converged and message == "converged"
+    np.testing.assert_allclose(optimum, np.log(3.0), rtol=1e-9)
+
+
+def test_a_working_system_ridges_the_hessian_once_per_step() -> None:
+    """The KKT blocks of a working set are built once; each step writes H plus a ridge of 1e-12 of its
+    trace, which must not pile up over the steps (along a flat direction the ridge is the step)."""
+    hessian, gradient = np.diag([1.0, 0.0, 2.0]), np.array([0.5, 1.0, -1.0])
+    rows = np.array([[0.0, 0.0, 1.0]])
+    system = _WorkingSystem(3, rows)
+    ridge = 1e-12 * 3.0
+    kkt = np.block([[hessian + ridge * np.eye(3), -rows.T], [rows, np.zeros((1, 1))]])
+    expected = np.linalg.solve(kkt, np.concatenate([-gradient, [0.0]]))
+    for _ in range(3):
+        step, multipliers = system.step(hessian, gradient)
+        np.testing.assert_allclose(np.concatenate([step, multipliers]), expected, rtol=1e-12)
+    np.testing.assert_array_equal(hessian, np.diag([1.0, 0.0, 2.0]))
 
 
 def test_dual_overflow_falls_back_to_reps_weights_and_says_so() -> None:

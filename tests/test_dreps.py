@@ -15,6 +15,7 @@ from dreps_gym import (
     reps_weights,
     update_policy,
 )
+from dreps_gym.adaptation import FitRule
 from dreps_gym.dreps import KL_TOLERANCE
 from dreps_gym.reps import solve_normalised_eta
 
@@ -185,3 +186,62 @@ def test_active_set_newton_agrees_with_slsqp(batch, policy) -> None:
     reference, _, _ = dreps_module._solve_slsqp(dual, start, bounds)
     assert dual(newton)[0] <= dual(reference)[0] + 1e-9
     np.testing.assert_allclose(newton, reference, rtol=1e-4, atol=1e-5)
+
+
+def infeasible_batch() -> tuple[np.ndarray, np.ndarray, Gaussian, list, list]:
+    """A 5-D batch of a stepped reward whose repulsor cannot be kept ξ = 5 nats from π within ε = 0.5:
+    the dual is unbounded below and its solve runs to the multipliers' box."""
+    policy = Gaussian(np.zeros(5), np.eye(5))
+    thetas = policy.sample(40, np.random.default_rng(0))
+    rewards = -np.floor(2.0 * (thetas**2).sum(1))
+    low, high = cluster_samples(thetas, rewards, policy, 6, 4, 1)
+    return thetas, rewards, policy, low, high
+
+
+def test_an_infeasible_dual_stops_at_its_box_with_the_full_solves_verdict(monkeypatch) -> None:
+    """The solve stops where a multiplier reaches its box (such a solution is refused as infeasible
+    whatever follows) instead of polishing it on the box: same verdict, fewer dual evaluations."""
+    thetas, rewards, policy, low, high = infeasible_batch()
+    evaluations: list[np.ndarray] = []
+    evaluate = dreps_module._Dual.evaluate
+
+    def counted(self, multipliers, with_hessian=True):
+        evaluations.append(multipliers)
+        return evaluate(self, multipliers, with_hessian)
+
+    monkeypatch.setattr(dreps_module._Dual, "evaluate", counted)
+    _, stopped = dreps_weights(thetas, rewards, policy, low, high, 0.5, 5.0, 1.0, 0.002)
+    n_stopped = len(evaluations)
+    full_solve = dreps_module.minimize_active_set
+    monkeypatch.setattr(dreps_module, "minimize_active_set", lambda *a, stop=None, **k: full_solve(*a, **k))
+    evaluations.clear()
+    _, full = dreps_weights(thetas, rewards, policy, low, high, 0.5, 5.0, 1.0, 0.002)
+    assert stopped["message"] == full["message"] and stopped["message"].startswith("infeasible")
+    assert not stopped["success"] and not full["success"]
+    assert n_stopped < len(evaluations)
+
+
+def test_a_rung_whose_dual_failed_is_not_fitted(monkeypatch) -> None:
+    """The guard never accepts a rung whose dual failed, so it does not fit (nor measure) one."""
+    thetas, rewards, policy, low, high = infeasible_batch()
+    fitted: list[np.ndarray] = []
+    verdicts: list[bool] = []
+
+    class RecordingFit(FitRule):
+        def fit(self, thetas: np.ndarray, weights: np.ndarray, policy: Gaussian) -> Gaussian:
+            fitted.append(weights)
+            return super().fit(thetas, weights, policy)
+
+    batch_weights = dreps_module._batch_weights
+
+    def recorded(*args, **kwargs):
+        weights, info = batch_weights(*args, **kwargs)
+        verdicts.append(bool(info["success"]))
+        return weights, info
+
+    monkeypatch.setattr(dreps_module, "_batch_weights", recorded)
+    new, info = update_policy(
+        thetas, rewards, policy, low=low, high=high, nu_min=0.002, fit_rule=RecordingFit()
+    )
+    assert not all(verdicts) and len(fitted) == sum(verdicts) >= 1
+    assert info["success"] and new.kl(policy) <= 0.5 * (1.0 + KL_TOLERANCE)
