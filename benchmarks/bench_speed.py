@@ -5,9 +5,11 @@ covariance model), each beside pycma's ``tell`` at the same population in the sa
 Multimodal2D evaluation. The D = 20 ``tell`` is timed on two rewards: the smooth distance to the nearest
 of three optima, and a stepped Rastrigin (whole levels of a shifted Rastrigin function), on which the
 repulsive clusters are found at every update and the KL guard backs off often; how active the clusters
-were is printed. Targets: the core DREPS update ≤ 2 ms, REPS ≤ 0.5 ms (median over all calls on 10
-independent batches), ≥ 10⁶ θ/s; the default ``tell`` ≤ 2 × pycma's at N = 50, D = 20 on both rewards and
-≤ 20 ms at D = 300. The paper's clustering alone took 0.52 s in MATLAB; its ratio to ours is printed.
+were is printed. Each ``tell`` figure is the median over 40 updates of the fastest of 3 replays of the
+same seeded run (a shared machine's load then moves it little). Targets: the core DREPS update ≤ 2 ms,
+REPS ≤ 0.5 ms (median over all calls on 10 independent batches), ≥ 10⁶ θ/s; the default ``tell`` ≤ 2 ×
+pycma's at N = 50, D = 20 on both rewards and ≤ 20 ms at D = 300. The paper's clustering alone took
+0.52 s in MATLAB; its ratio to ours is printed.
 
     python benchmarks/bench_speed.py [--out docs/results/speed/core.md]
 """
@@ -37,6 +39,8 @@ from envs.multimodal import MultimodalEnv
 PAPER_CLUSTERING_SECONDS = 0.52
 #: Independent batches timed: the number of clusters found and the guard's path vary between them.
 N_PROBLEMS = 10
+#: Replays of each timed ``tell`` sequence (see :func:`_steady_tell`).
+TELL_REPEATS = 3
 #: ``(thetas, optima) -> rewards``: how a timed ``tell``'s batch is scored.
 Reward = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -157,17 +161,30 @@ def _steady_tell(
     n: int = 50,
     updates: int = 40,
     reward: Reward = nearest_optimum_reward,
+    repeats: int = TELL_REPEATS,
 ) -> tuple[float, list[dict]]:
     """Median wall time of a strategy's ``tell`` over ``updates`` updates of ``n`` rollouts on a
     multi-modal ``reward``, after 8 untimed updates (the reuse buffer full, the step-size path running),
-    and the timed updates' info dicts. pycma's ``tell`` is timed on the same reward at population ``n``."""
+    and the timed updates' info dicts. pycma's ``tell`` is timed on the same reward at population ``n``.
+
+    The seeded run is replayed ``repeats`` times and each update counts with its fastest replay: on a
+    shared machine a replay interrupted by another process loses only that update's time, where the
+    median of a single run drifts with the load."""
+    runs = [_timed_tells(name, dim, params, n, updates, reward) for _ in range(repeats)]
+    fastest = np.min([times for times, _ in runs], axis=0)
+    return float(np.median(fastest)), runs[0][1]
+
+
+def _timed_tells(
+    name: str, dim: int, params: dict | None, n: int, updates: int, reward: Reward
+) -> tuple[np.ndarray, list[dict]]:
+    """One seeded run of :func:`_steady_tell`: the wall time and the info of each timed ``tell``."""
     from trainers.strategies import make_strategy
 
     rng = np.random.default_rng(0)
     optima = rng.normal(scale=1.5, size=(3, dim))
-    strategy = make_strategy(name, np.zeros(dim), np.eye(dim), seed=0, **(params or {}))
-    if name == "cmaes":
-        strategy = make_strategy(name, np.zeros(dim), np.eye(dim), seed=0, popsize=n, **(params or {}))
+    population = {"popsize": n} if name == "cmaes" else {}
+    strategy = make_strategy(name, np.zeros(dim), np.eye(dim), seed=0, **population, **(params or {}))
     times, infos = [], []
     for update in range(8 + updates):
         thetas = strategy.ask(n)
@@ -177,7 +194,7 @@ def _steady_tell(
         if update >= 8:
             times.append(time.perf_counter() - start)
             infos.append(info)
-    return float(np.median(times)), infos
+    return np.array(times), infos
 
 
 if __name__ == "__main__":
