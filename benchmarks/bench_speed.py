@@ -5,11 +5,11 @@ covariance model), each beside pycma's ``tell`` at the same population in the sa
 Multimodal2D evaluation. The D = 20 ``tell`` is timed on two rewards: the smooth distance to the nearest
 of three optima, and a stepped Rastrigin (whole levels of a shifted Rastrigin function), on which the
 repulsive clusters are found at every update and the KL guard backs off often; how active the clusters
-were is printed. Each ``tell`` figure is the median over 40 updates of the fastest of 3 replays of the
-same seeded run (a shared machine's load then moves it little). Targets: the core DREPS update ≤ 2 ms,
-REPS ≤ 0.5 ms (median over all calls on 10 independent batches), ≥ 10⁶ θ/s; the default ``tell`` ≤ 2 ×
-pycma's at N = 50, D = 20 on both rewards and ≤ 20 ms at D = 300. The paper's clustering alone took
-0.52 s in MATLAB; its ratio to ours is printed.
+were is printed. Each ``tell`` figure is the process's CPU time, the median over 40 updates of the
+fastest of 3 replays of the same seeded run (a shared machine's load then moves it little). Targets: the
+core DREPS update ≤ 2 ms, REPS ≤ 0.5 ms (median over all calls on 10 independent batches), ≥ 10⁶ θ/s;
+the default ``tell`` ≤ 2 × pycma's at N = 50, D = 20 on both rewards and ≤ 20 ms at D = 300. The paper's
+clustering alone took 0.52 s in MATLAB; its ratio to ours is printed.
 
     python benchmarks/bench_speed.py [--out docs/results/speed/core.md]
 """
@@ -163,13 +163,15 @@ def _steady_tell(
     reward: Reward = nearest_optimum_reward,
     repeats: int = TELL_REPEATS,
 ) -> tuple[float, list[dict]]:
-    """Median wall time of a strategy's ``tell`` over ``updates`` updates of ``n`` rollouts on a
+    """Median CPU time of a strategy's ``tell`` over ``updates`` updates of ``n`` rollouts on a
     multi-modal ``reward``, after 8 untimed updates (the reuse buffer full, the step-size path running),
     and the timed updates' info dicts. pycma's ``tell`` is timed on the same reward at population ``n``.
 
-    The seeded run is replayed ``repeats`` times and each update counts with its fastest replay: on a
-    shared machine a replay interrupted by another process loses only that update's time, where the
-    median of a single run drifts with the load."""
+    CPU time, not wall time: on a shared machine a ``tell`` of a few milliseconds waits for the cores
+    most of its wall time (at a load of 10 on 2 cores, 5 ms of work took 35 ms), while pycma's 1 ms
+    often fits in one time slice; on an idle machine the two are the same (single-threaded BLAS). The
+    seeded run is replayed ``repeats`` times and each update counts with its fastest replay, so that a
+    replay disturbed by another process (caches, frequency) loses only that update's time."""
     runs = [_timed_tells(name, dim, params, n, updates, reward) for _ in range(repeats)]
     fastest = np.min([times for times, _ in runs], axis=0)
     return float(np.median(fastest)), runs[0][1]
@@ -189,10 +191,10 @@ def _timed_tells(
     for update in range(8 + updates):
         thetas = strategy.ask(n)
         rewards = reward(thetas, optima)
-        start = time.perf_counter()
+        start = time.process_time()
         info = strategy.tell(thetas, rewards)
         if update >= 8:
-            times.append(time.perf_counter() - start)
+            times.append(time.process_time() - start)
             infos.append(info)
     return np.array(times), infos
 
