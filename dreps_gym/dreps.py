@@ -453,8 +453,9 @@ def _solve(
 def _on_box(multipliers: np.ndarray) -> bool:
     """Whether a multiplier has reached its box, where :func:`_checked_solution` calls a solution
     infeasible: the solve can stop there, as a dual unbounded below (infeasible sampled constraints)
-    does not come back from its box. Measured on the stepped Rastrigin of ``benchmarks/bench_speed.py``:
-    none of 66 solves that reached it came back, and stopping saves a fifth of the dual's evaluations."""
+    does not come back from its box. Measured on the 211 solves of 120 ``tell`` calls on the two rewards
+    of ``benchmarks/bench_speed.py``: none of the 66 that reached it came back, and stopping there saves
+    a fifth of the dual's evaluations."""
     return float(multipliers.max()) >= _BOXED * MULTIPLIER_MAX
 
 
