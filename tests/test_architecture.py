@@ -119,8 +119,8 @@ LAYERS = [
     ("envs",),
     ("trainers.strategies",),
     (
-        "trainers.trainer", "trainers.persistence", "trainers.rollouts", "trainers.arguments",
-        "trainers.callbacks", "trainers.save_util", "trainers.untrusted", "trainers",
+        "trainers.trainer", "trainers.state", "trainers.persistence", "trainers.rollouts",
+        "trainers.arguments", "trainers.callbacks", "trainers.save_util", "trainers.untrusted", "trainers",
     ),
     ("trainers.experiments",),
     ("trainers.cli",),

@@ -1,10 +1,11 @@
 """Model files of format version 2 written before the trainer kept its saved state in one object.
 
 The files (``tests/data/models_format2``) were written, and ``expected.json`` recorded, by
-``python tests/test_format2_files.py --record`` with the code of commit 1cff98f: REPS with reuse and
-saved settings that are not the defaults, DREPS with IPOP restarts, CMA-ES, and REPS on an env with an
-observation normaliser. Today's code must load every field exactly, write back the very same
-``data.json`` (same keys in the same order, same values), and take the next update to the same numbers.
+``python tests/test_format2_files.py --record`` with the code of commit 1cff98f (the recorder then read
+the generator as ``model._predict_rng``): REPS with reuse and saved settings that are not the defaults,
+DREPS with IPOP restarts, CMA-ES, and REPS on an env with an observation normaliser. Today's code must
+load every field exactly, write back the very same ``data.json`` (same keys in the same order, same
+values) and arrays, and take the next update to the same numbers.
 """
 
 from __future__ import annotations
@@ -70,6 +71,7 @@ def _loaded(model: EpisodicTrainer) -> dict[str, Any]:
     """The saved attributes of a loaded model, as JSON values."""
     loaded = {key: getattr(model, key) for key in SAVED}
     loaded["init_mean"], loaded["init_std"] = model.init_mean.tolist(), model.init_std.tolist()
+    loaded["predict_rng"] = model.state.predict_rng.bit_generator.state
     return loaded
 
 
@@ -101,9 +103,7 @@ EXPECTED = json.loads((DATA / "expected.json").read_text(encoding="utf-8")) if D
 
 
 def test_an_earlier_file_loads_every_field_as_recorded(name: str) -> None:
-    expected = dict(EXPECTED[name]["loaded"])
-    del expected["predict_rng"]  # the generator: checked by the saved text and the next sample below
-    assert _loaded(_load(name)) == expected
+    assert _loaded(_load(name)) == EXPECTED[name]["loaded"]
 
 
 def test_saving_a_loaded_earlier_file_writes_the_same_data(name: str) -> None:
@@ -135,8 +135,7 @@ def record() -> None:
     for name in NEXT:
         _build(name).save(DATA / f"{name}.zip")
         model = EpisodicTrainer.load(DATA / f"{name}.zip", env=_env(name))
-        loaded = {**_loaded(model), "predict_rng": model._predict_rng.bit_generator.state}
-        expected[name] = {"loaded": loaded, "next": _next_update(model, name)}
+        expected[name] = {"loaded": _loaded(model), "next": _next_update(model, name)}
     text = json.dumps(expected, indent=1, sort_keys=True)
     (DATA / "expected.json").write_text(text + "\n", encoding="utf-8")
 

@@ -30,6 +30,7 @@ from trainers.save_util import (
     read_model_file,
     write_model_file,
 )
+from trainers.state import SETTINGS, TrainerState
 from trainers.strategies.base import restore_generator
 
 #: Key of the JSON part of the strategy's state in :meth:`TrainerPersistence.get_parameters`.
@@ -37,14 +38,10 @@ STATE_KEY = "state"
 #: Settings a model file never chooses, whatever it holds: where outputs are written. Files of earlier
 #: versions stored ``tensorboard_log``; it is ignored, and ``load(..., tensorboard_log=...)`` sets it.
 CALLER_CHOOSES = frozenset({"tensorboard_log"})
-#: The trainer settings a model file holds under ``hyperparameters`` (what :meth:`save` writes); any other
-#: key is refused, so a file cannot hand the trainer a keyword it never saved (``init_mean``, a path).
-SAVED_HYPERPARAMETERS = frozenset(
-    {
-        "n_rollouts", "seed", "verbose", "n_envs", "log_policy_mean", "image_interval", "env_kwargs",
-        "rollout_backend", "rollout_workers",
-    }
-)  # fmt: skip
+#: The trainer settings a model file holds under ``hyperparameters`` (what :meth:`save` writes: the
+#: settings of :class:`trainers.state.TrainerState`); any other key is refused, so a file cannot hand the
+#: trainer a keyword it never saved (``init_mean``, a path).
+SAVED_HYPERPARAMETERS = frozenset(SETTINGS)
 #: Prefix of the env's observation-normaliser arrays in a model file.
 NORMALIZER_PREFIX = "env.normalizer."
 
@@ -52,30 +49,16 @@ NORMALIZER_PREFIX = "env.normalizer."
 class TrainerPersistence:
     """``save``/``load``, ``get_parameters``/``set_parameters`` (SB3's names and signatures).
 
-    It reads and writes the trainer's settings, counters, generator state, the strategy's state (its
-    ``get_state``/``set_state``) and the env's observation normaliser when the env has one.
+    A file holds the trainer's :class:`~trainers.state.TrainerState` (:func:`state_record` writes it,
+    :meth:`load` rebuilds it: the settings through the constructor, the progress by :func:`restore_progress`),
+    the strategy's state (its ``get_state``/``set_state``) and the env's observation normaliser when the
+    env has one.
     """
 
     # what the trainer provides (see trainers.trainer.EpisodicTrainer)
     _fixed_strategy: str | None
+    state: TrainerState
     strategy: Any
-    strategy_params: dict[str, Any]
-    init_mean: np.ndarray
-    init_std: np.ndarray
-    n_rollouts: int
-    seed: int | None
-    verbose: int
-    n_envs: int
-    tensorboard_log: str | None
-    log_policy_mean: bool
-    image_interval: int
-    env_kwargs: dict[str, Any]
-    rollout_backend: str
-    rollout_workers: int
-    env_id: str | None
-    num_timesteps: int
-    _n_updates: int
-    _predict_rng: np.random.Generator
     _batch_env: Any
     policy: Any
 
@@ -90,34 +73,21 @@ class TrainerPersistence:
 
     def _get_save_data(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         strategy_data, strategy_arrays = self._strategy_state()
+        state_data, arrays = state_record(self.state)
+        strategy = {
+            "name": getattr(self.strategy, "name", None),
+            "class": f"{type(self.strategy).__module__}:{type(self.strategy).__qualname__}",
+            **state_data.pop("strategy"),  # the parameters it was built with
+            "state": strategy_data,
+        }
         data = {
             "format": FORMAT_NAME,
             "format_version": FORMAT_VERSION,
             "dreps_gym_version": dreps_gym.__version__,
             "trainer_class": type(self).__name__,
-            "strategy": {
-                "name": getattr(self.strategy, "name", None),
-                "class": f"{type(self.strategy).__module__}:{type(self.strategy).__qualname__}",
-                "params": self.strategy_params,
-                "state": strategy_data,
-            },
-            "hyperparameters": {
-                "n_rollouts": self.n_rollouts,
-                "seed": self.seed,
-                "verbose": self.verbose,
-                "n_envs": self.n_envs,
-                "log_policy_mean": self.log_policy_mean,
-                "image_interval": self.image_interval,
-                "env_kwargs": self.env_kwargs,
-                "rollout_backend": self.rollout_backend,
-                "rollout_workers": self.rollout_workers,
-            },
-            "env_id": self.env_id,
-            "num_timesteps": self.num_timesteps,
-            "n_updates": self._n_updates,
-            "predict_rng": self._predict_rng.bit_generator.state,
+            "strategy": strategy,
+            **state_data,
         }
-        arrays = {"init_mean": self.init_mean, "init_std": self.init_std}
         arrays.update({f"strategy.{key}": np.asarray(value) for key, value in strategy_arrays.items()})
         normalizer = self._env_with("get_normalizer_state")
         if normalizer is not None:  # e.g. the linear policy's running observation statistics (ARS V2)
@@ -189,18 +159,10 @@ class TrainerPersistence:
         """Put a file's strategy state, counters and generator state into this freshly built model."""
         strategy_arrays = {k[len("strategy.") :]: v for k, v in arrays.items() if k.startswith("strategy.")}
         _, reference = self._strategy_state()
-        check_strategy_arrays(name, strategy_arrays, reference, self.init_mean.size)
+        check_strategy_arrays(name, strategy_arrays, reference, self.state.init_mean.size)
         with field_errors(name, "strategy.state"):
             self.strategy.set_state(data["strategy"]["state"], strategy_arrays)
-        self.num_timesteps = int(data["num_timesteps"])
-        self._n_updates = int(data["n_updates"])
-        with field_errors(name, "data.json"):
-            restore_generator(self._predict_rng, data["predict_rng"], "predict_rng")
-        saved_id = data.get("env_id")
-        if saved_id is not None:
-            _check_env_id(name, saved_id)
-        if self.env_id is None and isinstance(saved_id, str):
-            self.env_id = saved_id
+        restore_progress(name, self.state, data)
         self._restore_normalizer(name, arrays)
 
     def _restore_normalizer(self, name: str, arrays: Mapping[str, np.ndarray]) -> None:
@@ -273,7 +235,7 @@ class TrainerPersistence:
         if STATE_KEY in arrays:
             raise TypeError(f"{type(self.strategy).__name__} has an array named {STATE_KEY!r}")
         policy = {"mean": np.array(self.policy.mean), "cov": np.array(self.policy.cov)}
-        strategy = {k: np.array(v) for k, v in arrays.items()}
+        strategy: dict[str, Any] = {k: np.array(v) for k, v in arrays.items()}
         strategy[STATE_KEY] = copy.deepcopy(data)
         return {"policy": policy, "strategy": strategy}
 
@@ -330,7 +292,7 @@ class TrainerPersistence:
             raise ValueError(f"{name}: strategy.state must be a mapping, got {type(data).__name__}")
         arrays = {**({} if full else current["strategy"]), **given, **params.get("policy", {})}
         arrays = {k: np.asarray(v) for k, v in arrays.items()}
-        check_strategy_arrays(name, arrays, current["strategy"], self.init_mean.size)
+        check_strategy_arrays(name, arrays, current["strategy"], self.state.init_mean.size)
         try:
             with field_errors(name, "strategy"):
                 self.strategy.set_state(copy.deepcopy(dict(data)), arrays)
@@ -346,6 +308,37 @@ class TrainerPersistence:
 
     def _parameter_names(self) -> list[str]:
         return [f"{group}.{key}" for group, entries in self.get_parameters().items() for key in entries]
+
+
+def state_record(state: TrainerState) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The trainer's part of a model file: its ``data.json`` entries, in the order files have always had
+    them (``strategy`` holds only ``params``: the strategy's own entries are the caller's), and its arrays.
+    Every field of :class:`TrainerState` is here; :meth:`TrainerPersistence.load` (the settings and the
+    initial arrays) and :func:`restore_progress` (the rest) read them back."""
+    data = {
+        "strategy": {"params": state.strategy_params},
+        "hyperparameters": {key: getattr(state, key) for key in SETTINGS},
+        "env_id": state.env_id,
+        "num_timesteps": state.num_timesteps,
+        "n_updates": state.n_updates,
+        "predict_rng": state.predict_rng.bit_generator.state,
+    }
+    return data, {"init_mean": state.init_mean, "init_std": state.init_std}
+
+
+def restore_progress(name: str, state: TrainerState, data: Mapping[str, Any]) -> None:
+    """Put a file's progress into the state of a model just built from its settings: the counters (their
+    range checked by :func:`trainers.save_util.check_data`), ``predict``'s generator (in place, its state
+    checked) and the env id (checked; it names the env only when the model's own env has none)."""
+    state.num_timesteps = int(data["num_timesteps"])
+    state.n_updates = int(data["n_updates"])
+    with field_errors(name, "data.json"):
+        restore_generator(state.predict_rng, data["predict_rng"], "predict_rng")
+    saved_id = data.get("env_id")
+    if saved_id is not None:
+        _check_env_id(name, saved_id)
+    if state.env_id is None and isinstance(saved_id, str):
+        state.env_id = saved_id
 
 
 def _saved_settings(name: str, hyperparameters: Mapping[str, Any]) -> dict[str, Any]:

@@ -31,9 +31,10 @@ Anything with this interface can be passed as ``strategy=`` (an instance, or a c
   of samples it wants per ``ask``) when it, not the trainer, fixes the batch.
 
 Beside this module: the argument checks and the strategy's construction (:mod:`trainers.arguments`), the
-evaluation paths (:mod:`trainers.rollouts`), saving, loading and SB3's parameter API
-(:mod:`trainers.persistence`) and the model-file format (a zip of JSON and ``.npz`` data, never a pickle:
-:mod:`trainers.save_util`). This module holds the training loop, logging and prediction.
+evaluation paths (:mod:`trainers.rollouts`), the saved state, ``model.state`` (:mod:`trainers.state`),
+saving, loading and SB3's parameter API (:mod:`trainers.persistence`) and the model-file format (a zip of
+JSON and ``.npz`` data, never a pickle: :mod:`trainers.save_util`). This module holds the training loop,
+logging and prediction.
 
 Subclassing :class:`trainers.strategies.Strategy` gives ``ask``, ``policy`` and the persistence for free.
 """
@@ -77,6 +78,7 @@ from trainers.rollouts import (
     wrap_env,
 )
 from trainers.save_util import FORMAT_NAME, FORMAT_VERSION, read_model_file
+from trainers.state import InState, TrainerState
 
 __all__ = [
     "DREPS", "FORMAT_NAME", "FORMAT_VERSION", "GUARD_CODES", "NDREPS", "NREPS", "REPS", "EpisodicTrainer",
@@ -149,6 +151,24 @@ class EpisodicTrainer(TrainerPersistence):
     #: Fixed by the thin subclasses (:class:`REPS`, ...); ``None`` lets ``strategy=`` choose.
     _fixed_strategy: str | None = None
 
+    # The saved fields of ``self.state`` (:class:`trainers.state.TrainerState`) as the public attributes
+    # users read, SB3's ``num_timesteps`` and ``seed`` among them: ``model.seed`` is ``model.state.seed``.
+    n_rollouts: InState[int] = InState()
+    seed: InState[int | None] = InState()
+    verbose: InState[int] = InState()
+    n_envs: InState[int] = InState()
+    log_policy_mean: InState[bool] = InState()
+    image_interval: InState[int] = InState()
+    env_kwargs: InState[dict[str, Any]] = InState()
+    rollout_backend: InState[str] = InState()
+    rollout_workers: InState[int] = InState()
+    init_mean: InState[np.ndarray] = InState()
+    init_std: InState[np.ndarray] = InState()
+    strategy_params: InState[dict[str, Any]] = InState()
+    #: The Gymnasium id of the env (``None`` for an env object without a spec).
+    env_id: InState[str | None] = InState()
+    num_timesteps: InState[int] = InState()
+
     def __init__(
         self,
         env: GymLike | None,
@@ -170,23 +190,26 @@ class EpisodicTrainer(TrainerPersistence):
         **strategy_params: Any,
     ) -> None:
         reject_sb3_policy_form(type(self).__name__, env)
-        self.n_rollouts = check_count(n_rollouts, "n_rollouts", 1, MAX_POPULATION)
-        self.n_envs = check_count(n_envs, "n_envs", 1, MAX_ENVS)
-        self.verbose = check_count(verbose, "verbose", 0)
-        self.seed = None if seed is None else check_count(seed, "seed", 0)
-        self.image_interval = check_count(image_interval, "image_interval", 0)
+        n_rollouts = check_count(n_rollouts, "n_rollouts", 1, MAX_POPULATION)
+        n_envs = check_count(n_envs, "n_envs", 1, MAX_ENVS)
+        verbose = check_count(verbose, "verbose", 0)
+        seed = None if seed is None else check_count(seed, "seed", 0)
+        image_interval = check_count(image_interval, "image_interval", 0)
         if tensorboard_log is not None and not isinstance(tensorboard_log, (str, Path)):
             raise ValueError(f"tensorboard_log must be a folder path or None, got {tensorboard_log!r}")
         self.tensorboard_log = None if tensorboard_log is None else str(tensorboard_log)
-        self.log_policy_mean = bool(log_policy_mean)
-        self.env_kwargs = dict(env_kwargs or {})
-        self.rollout_backend, self.rollout_workers = check_rollout_backend(
-            rollout_backend, rollout_workers, self.n_envs
-        )
+        backend, workers = check_rollout_backend(rollout_backend, rollout_workers, n_envs)
         self.rollout_timeout = check_timeout(rollout_timeout)
+        #: What a model file holds of this trainer (:mod:`trainers.state`); the env fixes the dimension
+        #: of ``init_mean``/``init_std``, so they are empty until :meth:`set_env` has run.
+        self.state = TrainerState(
+            n_rollouts=n_rollouts, seed=seed, verbose=verbose, n_envs=n_envs,
+            log_policy_mean=bool(log_policy_mean), image_interval=image_interval,
+            env_kwargs=dict(env_kwargs or {}), rollout_backend=backend, rollout_workers=workers,
+            init_mean=np.zeros(0), init_std=np.zeros(0), strategy_params=dict(strategy_params),
+            predict_rng=np.random.default_rng(None if seed is None else [seed, 0x5EED]),
+        )  # fmt: skip
         self.env: VecEnv | None = None
-        #: The Gymnasium id of the env (saved in model files; ``None`` for an env object without a spec).
-        self.env_id: str | None = None
         self._batch_env: gym.Env | None = None
         self._rollouts: RolloutEvaluator | None = None
         self.action_space: spaces.Box | None = None
@@ -194,15 +217,12 @@ class EpisodicTrainer(TrainerPersistence):
         if env is not None:
             self.set_env(env)
         dim = self._infer_dim(init_mean)
-        self.init_mean = check_init_mean(init_mean, dim)
-        self.init_std = check_init_std(init_std, dim)
-        self.strategy_params = dict(strategy_params)
-        self.strategy = self._build_strategy(strategy, self.strategy_params)
+        self.state.init_mean = check_init_mean(init_mean, dim)
+        self.state.init_std = check_init_std(init_std, dim)
+        self.strategy = self._build_strategy(strategy, self.state.strategy_params)
 
-        self.num_timesteps = 0
         self._total_timesteps = 0
         self._num_timesteps_at_start = 0
-        self._n_updates = 0
         self._logger: Logger | None = None
         #: What the logger of :meth:`learn` was made for (verbose, folder, run name); None for another.
         self._logger_key: tuple[int, str | None, str] | None = None
@@ -210,7 +230,6 @@ class EpisodicTrainer(TrainerPersistence):
         self._env_ready = False
         self._silent_callback = False
         self.start_time = time.time_ns()
-        self._predict_rng = np.random.default_rng(None if self.seed is None else [self.seed, 0x5EED])
         #: The last update's strategy info, and the reward of the mean of the policy that drew its batch
         #: (NaN if not evaluated; :meth:`policy_mean_reward` evaluates the current mean).
         #: Step of the last recorded update while it waits for a dump (see :meth:`learn`).
@@ -230,17 +249,18 @@ class EpisodicTrainer(TrainerPersistence):
         """Make the strategy from a registry name, a class or an instance (see the module docstring)."""
         if self._fixed_strategy is not None:
             strategy = self._fixed_strategy
-        mean, cov = self.init_mean.copy(), np.diag(self.init_std**2)
-        return build_strategy(strategy, mean, cov, self.seed, params)
+        mean, cov = self.state.init_mean.copy(), np.diag(self.state.init_std**2)
+        return build_strategy(strategy, mean, cov, self.state.seed, params)
 
     # ------------------------------------------------------------------ environment
     def set_env(self, env: GymLike) -> None:
         """Attach ``env`` (id, ``gym.Env`` or ``VecEnv``); its action space must match the policy."""
-        backend, workers = self.rollout_backend, self.rollout_workers
+        state = self.state
+        backend, workers = state.rollout_backend, state.rollout_workers
         try:
-            venv, batch_env, n_envs = wrap_env(env, self.n_envs, self.env_kwargs, backend, workers)
+            venv, batch_env, n_envs = wrap_env(env, state.n_envs, state.env_kwargs, backend, workers)
         except (TypeError, ValueError) as err:
-            if not (isinstance(env, str) and self.env_kwargs):
+            if not (isinstance(env, str) and state.env_kwargs):
                 raise
             raise ValueError(f"env_kwargs: {err}") from err  # the env refused what env_kwargs asked for
         try:
@@ -249,21 +269,21 @@ class EpisodicTrainer(TrainerPersistence):
             venv.close()  # do not leave sub-processes behind
             raise
         space = venv.action_space
-        self.env, self._batch_env, self.n_envs = venv, batch_env, n_envs
-        self.env_id = env_id_of(env, venv)
+        self.env, self._batch_env, state.n_envs = venv, batch_env, n_envs
+        state.env_id = env_id_of(env, venv)
         self._rollouts = make_evaluator(
-            venv, batch_env, backend, workers, self.seed, self.rollout_timeout, self.env_id
+            venv, batch_env, backend, workers, state.seed, self.rollout_timeout, state.env_id
         )
         self.action_space, self.observation_space = space, venv.observation_space
         self._env_ready = False
-        if self.seed is not None:
-            self._seed_env(self.seed)
+        if state.seed is not None:
+            self._seed_env(state.seed)
 
     def _check_action_space(self, space: spaces.Space) -> None:
         if not isinstance(space, spaces.Box) or len(space.shape) != 1:
             raise ValueError(f"env must have a 1-D Box action space (the parameter vector), got {space}")
-        policy_dim = self.init_mean.size if hasattr(self, "init_mean") else None  # None while constructing
-        if policy_dim is not None and space.shape[0] != policy_dim:
+        policy_dim = self.state.init_mean.size  # 0 while constructing: the env fixes it
+        if policy_dim and space.shape[0] != policy_dim:
             raise ValueError(f"env has {space.shape[0]} parameters but the policy has {policy_dim}")
 
     def _seed_env(self, seed: int) -> None:
@@ -286,7 +306,7 @@ class EpisodicTrainer(TrainerPersistence):
     @property
     def logger(self) -> Logger:
         if self._logger is None:
-            self._logger = sb3_utils.configure_logger(self.verbose, None, "", True)
+            self._logger = sb3_utils.configure_logger(self.state.verbose, None, "", True)
         return self._logger
 
     def set_logger(self, logger: Logger) -> None:
@@ -302,13 +322,13 @@ class EpisodicTrainer(TrainerPersistence):
 
     @property
     def n_updates(self) -> int:
-        return self._n_updates
+        return self.state.n_updates
 
     @property
     def rollouts_per_update(self) -> int:
         """The batch asked for next: the strategy's ``batch_size`` if it has one (CMA-ES: its population,
         which grows after an IPOP restart), else ``n_rollouts`` (the REPS family)."""
-        return int(getattr(self.strategy, "batch_size", None) or self.n_rollouts)
+        return int(getattr(self.strategy, "batch_size", None) or self.state.n_rollouts)
 
     # ------------------------------------------------------------------ learning
     def learn(
@@ -339,7 +359,7 @@ class EpisodicTrainer(TrainerPersistence):
         )
         callback.on_training_start(locals(), globals())
         self._undumped_step = None
-        while self.num_timesteps < total_timesteps:
+        while self.state.num_timesteps < total_timesteps:
             if not self._update(callback, log_interval):
                 break
         if self._undumped_step is not None:  # the last update, when log_interval skipped it
@@ -362,17 +382,17 @@ class EpisodicTrainer(TrainerPersistence):
         """Counters, env reset, logger and callbacks, like SB3's ``BaseAlgorithm._setup_learn``."""
         self.start_time = time.time_ns()
         if reset_num_timesteps:
-            self.num_timesteps = 0
-            self._n_updates = 0
+            self.state.num_timesteps = 0
+            self.state.n_updates = 0
         else:
-            total_timesteps += self.num_timesteps
+            total_timesteps += self.state.num_timesteps
         if total_timesteps > MAX_COUNT - self.rollouts_per_update:  # a model file never holds more
             raise ValueError(
-                f"total_timesteps: {self.num_timesteps:,} done plus this call's budget passes 2**53 "
+                f"total_timesteps: {self.state.num_timesteps:,} done plus this call's budget passes 2**53 "
                 "rollouts, the most a model counts"
             )
         self._total_timesteps = total_timesteps
-        self._num_timesteps_at_start = self.num_timesteps
+        self._num_timesteps_at_start = self.state.num_timesteps
         if not self._env_ready:
             if self._batch_env is not None:
                 self._batch_env.reset()
@@ -391,13 +411,13 @@ class EpisodicTrainer(TrainerPersistence):
         file, as long as the folder, the run name and the verbosity are the same: SB3 opens a new event
         file per ``learn`` call, and 1,500 short calls left 1,500 files and 59 MB more RSS. A logger that
         is replaced is closed (its event-file writer and thread with it)."""
-        key = (self.verbose, self.tensorboard_log, tb_log_name)
+        key = (self.state.verbose, self.tensorboard_log, tb_log_name)
         if not reset_num_timesteps and self._logger is not None and self._logger_key == key:
             return
         if self._logger is not None and self._logger_key is not None:
             self._logger.close()
         self._logger = sb3_utils.configure_logger(
-            self.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps
+            self.state.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps
         )
         self._logger_key = key
 
@@ -407,7 +427,7 @@ class EpisodicTrainer(TrainerPersistence):
         if self._wants_image():
             from trainers.callbacks import PolicyImageCallback
 
-            extra.append(PolicyImageCallback(every=self.image_interval))
+            extra.append(PolicyImageCallback(every=self.state.image_interval))
         if progress_bar:
             from trainers.callbacks import RolloutProgressBar
 
@@ -424,7 +444,7 @@ class EpisodicTrainer(TrainerPersistence):
 
     def _wants_image(self) -> bool:
         has_tb = any(isinstance(f, TensorBoardOutputFormat) for f in self.logger.output_formats)
-        return has_tb and self.image_interval > 0 and self.init_mean.size == 2
+        return has_tb and self.state.image_interval > 0 and self.state.init_mean.size == 2
 
     def _update(self, callback: BaseCallback, log_interval: int) -> bool:
         """One policy update: ask, evaluate, ``on_step`` per rollout, tell, log. False = stop."""
@@ -433,9 +453,9 @@ class EpisodicTrainer(TrainerPersistence):
         thetas = np.asarray(self.strategy.ask(self.rollouts_per_update), dtype=np.float64)
         rewards, infos, mean_reward = self._evaluate_with_mean(thetas)
         if self._silent_callback:  # nothing listens: skip the per-rollout calls (and their cost)
-            self.num_timesteps += len(rewards)
+            self.state.num_timesteps += len(rewards)
         for k in range(0 if self._silent_callback else len(rewards)):
-            self.num_timesteps += 1
+            self.state.num_timesteps += 1
             callback.update_locals(  # SB3's names (dones, infos) plus the rollout and the whole batch
                 {
                     "theta": thetas[k],
@@ -453,17 +473,17 @@ class EpisodicTrainer(TrainerPersistence):
         t_tell = time.perf_counter()
         info = dict(self.strategy.tell(thetas, rewards) or {})
         update_ms = 1e3 * (time.perf_counter() - t_tell)
-        self._n_updates += 1
+        self.state.n_updates += 1
         self.last_info, self.last_policy_mean_reward = info, mean_reward
         self._show_policy(info)
         self._record(rewards, info, mean_reward, old_mean, old_cov, update_ms, time.perf_counter() - t_start)
         callback.update_locals({"info": info, "strategy_info": info, "policy_mean_reward": mean_reward})
         callback.on_rollout_end()
-        if self._n_updates == 1 or (log_interval > 0 and self._n_updates % log_interval == 0):
-            self._dump(self.num_timesteps)
+        if self.state.n_updates == 1 or (log_interval > 0 and self.state.n_updates % log_interval == 0):
+            self._dump(self.state.num_timesteps)
             self._undumped_step = None
         else:
-            self._undumped_step = self.num_timesteps
+            self._undumped_step = self.state.num_timesteps
         return True
 
     def _dump(self, step: int) -> None:
@@ -493,7 +513,7 @@ class EpisodicTrainer(TrainerPersistence):
         Riding along with the batch makes ``rollout/policy_mean_reward`` nearly free (one more row of a
         batched call instead of a call of its own); the extra rollout is not counted as a timestep.
         """
-        if not self.log_policy_mean:
+        if not self.state.log_policy_mean:
             rewards, infos = self._evaluate(thetas)
             return rewards, infos, math.nan
         mean = np.asarray(self.strategy.mean, dtype=np.float64)[None, :]
@@ -522,7 +542,7 @@ class EpisodicTrainer(TrainerPersistence):
         log = self.logger
         log.record("rollout/ep_rew_mean", float(rewards.sum()) / rewards.size)
         log.record("rollout/ep_rew_max", float(rewards.max()))
-        if self.log_policy_mean:
+        if self.state.log_policy_mean:
             log.record("rollout/policy_mean_reward", mean_reward)
         for key, tag in _TRAIN_TAGS.items():
             value = info.get(key)
@@ -537,11 +557,11 @@ class EpisodicTrainer(TrainerPersistence):
         if "stopped" in info:  # the strategy's own stop (IPOP exhausted, the step-size cap): 1 from then on
             log.record("train/stopped", int(bool(info["stopped"])))
         elapsed = max((time.time_ns() - self.start_time) / 1e9, 1e-12)
-        log.record("time/fps", int((self.num_timesteps - self._num_timesteps_at_start) / elapsed))
+        log.record("time/fps", int((self.state.num_timesteps - self._num_timesteps_at_start) / elapsed))
         log.record("time/update_ms", update_ms)
         log.record("time/rollouts_per_s", len(rewards) / max(update_seconds, 1e-12))
-        log.record("time/iterations", self._n_updates, exclude="tensorboard")
-        log.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        log.record("time/iterations", self.state.n_updates, exclude="tensorboard")
+        log.record("time/total_timesteps", self.state.num_timesteps, exclude="tensorboard")
 
     def _kl_to(self, old_mean: np.ndarray, old_cov: np.ndarray) -> float:
         """KL(new policy || old policy): the step size, for strategies that do not report it."""
@@ -566,7 +586,7 @@ class EpisodicTrainer(TrainerPersistence):
         if deterministic:
             actions = np.repeat(np.asarray(self.strategy.mean, dtype=np.float64)[None, :], count, axis=0)
         else:
-            actions = self.policy.sample(count, self._predict_rng)
+            actions = self.policy.sample(count, self.state.predict_rng)
         if self.action_space is not None:
             actions = np.clip(actions, self.action_space.low, self.action_space.high)
             actions = actions.astype(self.action_space.dtype, copy=False)
@@ -589,15 +609,15 @@ class EpisodicTrainer(TrainerPersistence):
         """
         if seed is None:
             return
-        self.seed = check_count(seed, "seed", 0)
+        self.state.seed = seed = check_count(seed, "seed", 0)
         rng = getattr(self.strategy, "_rng", None)
         if isinstance(rng, np.random.Generator):  # seeded in place: pycma's sampler holds this generator
-            rng.bit_generator.state = np.random.default_rng(self.seed).bit_generator.state
-        self._predict_rng = np.random.default_rng([self.seed, 0x5EED])
+            rng.bit_generator.state = np.random.default_rng(seed).bit_generator.state
+        self.state.predict_rng = np.random.default_rng([seed, 0x5EED])
         if self.action_space is not None:
-            self.action_space.seed(self.seed)
+            self.action_space.seed(seed)
         if self.env is not None:
-            self._seed_env(self.seed)
+            self._seed_env(seed)
 
 
 def _as_scalar(value: Any) -> float:
