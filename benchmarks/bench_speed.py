@@ -23,14 +23,13 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
-import argparse
 import time
 from collections import Counter
 from collections.abc import Callable
 from functools import partial
 
 import numpy as np
-from timing import call_times, median_time, out_argument, report
+from timing import call_times, median_time, run_report
 
 from dreps_gym import Gaussian, cluster_samples, update_policy
 from dreps_gym.adaptation import PAPER_FIT, FitRule
@@ -200,9 +199,4 @@ def _timed_tells(
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    out_argument(parser)
-    with report(parser.parse_args().out):
-        main()
+    run_report(__doc__, main)

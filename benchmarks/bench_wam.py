@@ -9,7 +9,6 @@ for the same DMP, measured in the same run (target >= 100x faster).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -18,7 +17,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from timing import best_time, out_argument, report
+from timing import best_time, run_report
 
 from envs.dmp import DMP
 from envs.wam.bottles import WamBottlesEnv
@@ -95,9 +94,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    out_argument(parser)
-    with report(parser.parse_args().out):
-        main()
+    run_report(__doc__, main)

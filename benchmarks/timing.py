@@ -62,3 +62,12 @@ def report(out: str | Path | None) -> Iterator[None]:
 def out_argument(parser: argparse.ArgumentParser) -> None:
     """``--out FILE.md``: where :func:`report` writes the printed table."""
     parser.add_argument("--out", type=Path, help="also write the printed Markdown here (docs/results/...)")
+
+
+def run_report(doc: str | None, main: Callable[[], None]) -> None:
+    """The command line of a script whose only option is ``--out``: parse it, then run ``main`` under
+    :func:`report`."""
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    out_argument(parser)
+    with report(parser.parse_args().out):
+        main()

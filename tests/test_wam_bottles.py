@@ -42,20 +42,21 @@ EXPECTED_DOWN = {
 }
 
 
-@pytest.fixture(scope="module")
-def kinematic() -> Iterator[WamBottlesEnv]:
-    env = WamBottlesEnv(backend="kinematic")
+def _reset_env(backend: str) -> Iterator[WamBottlesEnv]:
+    env = WamBottlesEnv(backend=backend)
     env.reset(seed=0)
     yield env
     env.close()
+
+
+@pytest.fixture(scope="module")
+def kinematic() -> Iterator[WamBottlesEnv]:
+    yield from _reset_env("kinematic")
 
 
 @pytest.fixture(scope="module")
 def physics() -> Iterator[WamBottlesEnv]:
-    env = WamBottlesEnv(backend="pybullet")
-    env.reset(seed=0)
-    yield env
-    env.close()
+    yield from _reset_env("pybullet")
 
 
 @pytest.fixture(scope="module")
