@@ -175,7 +175,8 @@ def test_unbounded_rewards_keep_a_finite_pd_policy_for_3000_updates(
         info = strategy.tell(thetas, UNBOUNDED[reward](thetas))
         assert np.isfinite(strategy.mean).all() and np.isfinite(strategy.cov).all()
         assert np.linalg.eigvalsh(strategy.cov)[0] > 0.0
-        stops[info.get("stop") or ""] += 1
+        for reason in info["stop"] or [""]:  # the reasons this tell stopped the run ({}: none)
+            stops[reason] += 1
         if not info.get("restarted"):  # a restart jumps back to the initial distribution by design
             assert eig_kl(strategy.mean, strategy.cov, old_mean, old_cov) <= bound * (1.0 + 1e-7) + 1e-12
             assert info["kl"] <= bound

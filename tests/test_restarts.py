@@ -63,7 +63,7 @@ def test_restarting_run_equals_the_plain_one_until_its_first_restart(name: str) 
     first = next(i for i, info in enumerate(restart_infos) if info["restarted"])
     for x, y in zip(plain_infos[: first + 1], restart_infos[: first + 1], strict=True):
         assert x["kl"] == y["kl"] and x["reward_max"] == y["reward_max"]
-    assert restart_infos[first]["stop"] in ("tolstd", "tolfun")
+    assert list(restart_infos[first]["stop"]) in (["tolstd"], ["tolfun"])  # a stop dict, as pycma's
 
 
 def test_restart_doubles_the_population_and_the_reuse_and_starts_from_the_initial_policy() -> None:

@@ -194,7 +194,7 @@ def test_an_unbounded_reward_stops_the_run_at_the_step_size_cap(
             info = strategy.tell(thetas, thetas.sum(axis=1))
             if info.get("stopped"):
                 break
-    assert info["stop"] == "tolupsigma" and strategy.stopped and strategy.n_updates < 1000
+    assert info["stop"] == {"tolupsigma": TOLUPSIGMA} and strategy.stopped and strategy.n_updates < 1000
     assert "tolupsigma" in caplog.text and "stopped" in caplog.text
     std = np.sqrt(np.linalg.eigvalsh(strategy.cov))
     assert np.all(np.isfinite(strategy.mean)) and std[0] > 0 and TOLUPSIGMA < std[-1] < 10 * TOLUPSIGMA

@@ -15,6 +15,7 @@ import numpy as np
 
 from dreps_gym.validation import check_count
 from trainers.strategies import STRATEGIES, make_strategy
+from trainers.strategies.restarts import restarting
 
 
 def integral(value: Any) -> Any:
@@ -143,7 +144,7 @@ def build_strategy(
         if not all(hasattr(strategy, attr) for attr in ("ask", "tell")):
             raise TypeError(f"strategy class {strategy.__name__} has no ask/tell: not a strategy")
         check_strategy_params(strategy, strategy.__name__, params)
-        return strategy(mean, cov, seed=seed, **params)
+        return restarting(strategy, mean, cov, seed, params)
     if not has_strategy_interface(strategy):
         raise TypeError(
             "strategy must be a registry name, a strategy class or an object with ask, tell, mean and "

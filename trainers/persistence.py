@@ -31,6 +31,7 @@ from trainers.save_util import (
     write_model_file,
 )
 from trainers.strategies.base import restore_generator
+from trainers.strategies.restarts import Restarts
 
 #: Key of the JSON part of the strategy's state in :meth:`TrainerPersistence.get_parameters`.
 STATE_KEY = "state"
@@ -97,7 +98,7 @@ class TrainerPersistence:
             "trainer_class": type(self).__name__,
             "strategy": {
                 "name": getattr(self.strategy, "name", None),
-                "class": f"{type(self.strategy).__module__}:{type(self.strategy).__qualname__}",
+                "class": _class_path(self.strategy),
                 "params": self.strategy_params,
                 "state": strategy_data,
             },
@@ -371,3 +372,10 @@ def _check_env_id(name: str, env_id: Any) -> None:
             f"{name}: env_id: {env_id!r} names the module {module!r}, which is not imported; a model file "
             "never imports a module (import it first, or pass env=)"
         )
+
+
+def _class_path(strategy: Any) -> str:
+    """``module:qualname`` of the strategy's class; of a restarting strategy, its runs' class (it is
+    rebuilt from that class and its parameters, ``restarts`` among them)."""
+    kind = type(strategy.strategy if isinstance(strategy, Restarts) else strategy)
+    return f"{kind.__module__}:{kind.__qualname__}"

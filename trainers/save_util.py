@@ -291,8 +291,9 @@ def check_finite(name: str, field: str, array: np.ndarray) -> None:
 
 
 #: Strategy arrays added after the format's first version: a file saved before them has none, and the
-#: strategy's ``set_state`` fills the value it was trained with.
-OPTIONAL_ARRAYS = frozenset({"step_size_path"})
+#: strategy's ``set_state`` fills the value it was trained with (a restarting CMA-ES saved before the
+#: restart controller kept no optima).
+OPTIONAL_ARRAYS = frozenset({"step_size_path", "optima_means", "optima_covs"})
 
 
 def check_strategy_arrays(

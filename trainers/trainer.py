@@ -24,7 +24,9 @@ Anything with this interface can be passed as ``strategy=`` (an instance, or a c
 
 * ``ask(n) -> (n, D) array`` — the parameter vectors to evaluate next;
 * ``tell(thetas, rewards) -> dict`` — learn from them (rewards are maximised); the returned dict's keys
-  ``kl, eta, nu, omega, n_low, n_high, guard, ess, entropy`` are logged when present;
+  ``kl, eta, nu, omega, n_low, n_high, guard, ess, entropy`` are logged when present, and ``stopped``
+  (true once it has stopped itself) as ``train/stopped`` (:data:`trainers.strategies.base.INFO_KEYS`
+  lists what the built-in strategies return);
 * ``mean`` and ``cov`` — the current Gaussian search distribution (``predict`` uses them);
 * optional: ``get_state() -> (json_dict, arrays_dict)`` / ``set_state(json_dict, arrays_dict)`` so that
   ``save``/``load`` resume it exactly, ``name`` for TensorBoard run names, and ``batch_size`` (the number
@@ -534,8 +536,8 @@ class EpisodicTrainer(TrainerPersistence):
             log.record("train/kl", self._kl_to(old_mean, old_cov))
         if "guard" in info:
             log.record("train/guard", GUARD_CODES.get(str(info["guard"]), -1))
-        if "stopped" in info:  # the strategy's own stop (IPOP exhausted, the step-size cap): 1 from then on
-            log.record("train/stopped", int(bool(info["stopped"])))
+        if info.get("stopped"):  # the strategy's own stop (IPOP exhausted, the step-size cap): from then on
+            log.record("train/stopped", 1)
         elapsed = max((time.time_ns() - self.start_time) / 1e9, 1e-12)
         log.record("time/fps", int((self.num_timesteps - self._num_timesteps_at_start) / elapsed))
         log.record("time/update_ms", update_ms)

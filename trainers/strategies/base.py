@@ -6,7 +6,10 @@ interface (REPS, DREPS, CMA-ES, a user's own) plugs into the same trainer.
 
 Writing your own strategy: subclass :class:`Strategy`, implement ``ask``, ``tell``, ``mean``, ``cov`` and,
 if it has state beyond the Gaussian and the random generator, extend ``get_state``/``set_state`` so that
-``save``/``load`` resume it exactly.
+``save``/``load`` resume it exactly. Its ``tell`` returns the keys of :data:`INFO_KEYS` (with
+:func:`common_info` for the usual ones); a strategy with a stop test of its own halts when it fires and
+says why in ``stop()`` (pycma's ``OOOptimizer.stop()``), which is what the restart controller
+(:mod:`trainers.strategies.restarts`) restarts on.
 """
 
 from __future__ import annotations
@@ -18,10 +21,45 @@ import numpy as np
 
 from dreps_gym import Gaussian
 from dreps_gym.limits import MAX_COUNT, MAX_DIM, MAX_POPULATION
+from dreps_gym.numerics import mean_of
 from dreps_gym.validation import check_count, check_seed
 
 #: What ``get_state`` returns: JSON-serialisable data, and named numpy arrays.
 StrategyState = tuple[dict[str, Any], dict[str, np.ndarray]]
+
+#: The keys every strategy's ``tell`` info holds, with their types. A strategy adds its own:
+#: the REPS family ``eta``, ``ess``, ``n_samples``, ``step_size_factor``, ...; DREPS ``nu``, ``omega``,
+#: ``n_low``, ``n_high``, the clusters; a CMA-ES ``sigma`` and ``best_reward``; a restarting strategy
+#: (:class:`~trainers.strategies.restarts.Restarts`) ``restart`` (the run's number), ``restarted`` (this
+#: ``tell`` began a new run) and ``n_optima``.
+#:
+#: * ``kl``: KL(new policy ‖ old policy), 0 when nothing was learnt;
+#: * ``entropy``: the new policy's differential entropy;
+#: * ``guard``: the KL guard's rung (``"none"`` for a strategy without one; ``docs/algorithm.md``);
+#: * ``reward_mean``, ``reward_max``: of this batch;
+#: * ``stop``: the reasons this ``tell`` ended the run, reason -> value (``{}`` on every other ``tell``);
+#: * ``stopped``: the strategy has halted: its distribution is final and later ``tell``\ s learn nothing;
+#: * ``popsize``: the number of rollouts told.
+INFO_KEYS: dict[str, type | tuple[type, ...]] = {
+    "kl": float, "entropy": float, "guard": str, "reward_mean": float, "reward_max": float, "stop": dict,
+    "stopped": bool, "popsize": int,
+}  # fmt: skip
+
+
+def common_info(
+    new: Gaussian, old: Gaussian, rewards: np.ndarray, stop: dict[str, Any], stopped: bool
+) -> dict[str, Any]:
+    """The :data:`INFO_KEYS` of a ``tell`` that moved the policy from ``old`` to ``new`` without a guard."""
+    return {
+        "kl": new.kl(old),
+        "entropy": new.entropy(),
+        "guard": "none",
+        "reward_mean": mean_of(rewards),
+        "reward_max": float(rewards.max()),
+        "stop": stop,
+        "stopped": stopped,
+        "popsize": len(rewards),
+    }
 
 
 def check_population(n: object) -> int:
@@ -39,8 +77,17 @@ def check_fixed_population(n: object, batch_size: int, who: str) -> None:
         )
 
 
-def cma_info(new: Gaussian, old: Gaussian, sigma: float, rewards: np.ndarray, best: float) -> dict[str, Any]:
-    """The ``tell`` info keys a CMA-ES reports (pycma's and the ``cmaes`` package's alike)."""
+def cma_info(
+    new: Gaussian,
+    old: Gaussian,
+    sigma: float,
+    rewards: np.ndarray,
+    best: float,
+    stop: dict[str, Any],
+    stopped: bool,
+) -> dict[str, Any]:
+    """The ``tell`` info keys a CMA-ES reports (pycma's and the ``cmaes`` package's alike); ``stop`` are
+    the reasons this ``tell`` stopped it (``{}`` else)."""
     return {
         "kl": new.kl(old),
         "entropy": new.entropy(),
@@ -49,7 +96,27 @@ def cma_info(new: Gaussian, old: Gaussian, sigma: float, rewards: np.ndarray, be
         "reward_mean": float(rewards.mean()),
         "reward_max": float(rewards.max()),
         "best_reward": best,
+        "stop": stop,
+        "stopped": stopped,
+        "popsize": len(rewards),
     }
+
+
+def check_stop(value: object, field: str, values: dict[str, Any] | None = None) -> dict[str, Any]:
+    """A saved stop dict: reason -> a JSON scalar. A file from before the stop dicts holds a reason's
+    name ("" for none): it becomes ``{reason: values[reason]}`` (its threshold)."""
+    if value is None or value == "":
+        return {}
+    if isinstance(value, str) and values is not None and value in values:
+        return {value: values[value]}
+    scalars = (bool, int, float, str, type(None))
+    if not isinstance(value, dict) or not all(
+        isinstance(k, str)
+        and (isinstance(v, scalars) or (isinstance(v, list) and all(isinstance(x, scalars) for x in v)))
+        for k, v in value.items()
+    ):
+        raise ValueError(f"{field}: must map stop reasons to numbers or strings, got {str(value)[:60]}")
+    return dict(value)
 
 
 #: ``bit_generator.state`` of a ``PCG64`` generator: the key, and the bound of each integer in it.
@@ -92,16 +159,23 @@ class Strategy(abc.ABC):
 
     #: Registry name (``make_strategy(name, ...)``), also stored in save files.
     name: str = "strategy"
-    #: IPOP bookkeeping read by the trainer and the harness; strategies that restart update them.
-    _stopped: bool = False
-    _restart: int = 0
+    #: Stop reasons after which a restart controller does not restart either (pycma's ``ftarget``, ...).
+    final_stops: frozenset[str] = frozenset()
+    #: Whether the strategy has halted, and why (see :meth:`stop`); a strategy with a stop test sets them.
+    _stopped: bool
+    _stop: dict[str, Any]
 
-    def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None) -> None:
+    def __init__(
+        self, mean: np.ndarray, cov: np.ndarray, seed: int | np.random.Generator | None = None
+    ) -> None:
+        """``seed``: an integer (or None), or a ``Generator`` to draw from (a restart's next run draws
+        from the generator of the runs before it)."""
         if np.ndim(mean) == 1 and np.size(mean) > MAX_DIM:
             raise ValueError(f"mean has {np.size(mean):,} parameters; a strategy has at most {MAX_DIM:,}")
         self._policy = Gaussian(mean, cov)
-        self._rng = np.random.default_rng(check_seed(seed))
+        self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(check_seed(seed))
         self.n_updates = 0
+        self._stopped, self._stop = False, {}
 
     # ------------------------------------------------------------------ the search distribution
     @property
@@ -122,13 +196,30 @@ class Strategy(abc.ABC):
         return self.policy.dim
 
     @property
+    def batch_size(self) -> int | None:
+        """The population to ask for next when the strategy fixes it (a CMA-ES's ``popsize``), else None:
+        the caller chooses ``n``."""
+        return None
+
+    @property
     def stopped(self) -> bool:
-        """True once the strategy's own stop test fired with no restarts left: the distribution is final."""
+        """True once the strategy's own stop test fired (with no restarts left): the distribution is final."""
         return self._stopped
 
     @property
     def restarts_done(self) -> int:
-        return self._restart
+        """Restarts made so far: 0 unless the strategy is run by a restart controller."""
+        return 0
+
+    @property
+    def restarts_left(self) -> int:
+        """Restarts a controller may still make: 0 for a strategy that does not restart."""
+        return 0
+
+    def stop(self) -> dict[str, Any]:
+        """Why the strategy has stopped, reason -> value (pycma's ``OOOptimizer.stop()``): ``{}`` while it
+        runs, e.g. ``{"tolstd": 0.001}`` or pycma's ``{"tolfun": 1e-11}`` once its stop test fired."""
+        return dict(self._stop)
 
     # ------------------------------------------------------------------ ask / tell
     def ask(self, n: int) -> np.ndarray:

@@ -4,12 +4,13 @@ It runs pycma as pycma intends:
 
 * ``popsize=None`` is pycma's default population ``4 + ⌊3 ln D⌋``; :attr:`CMAES.batch_size` is the
   population to ask for next (the trainer asks for it instead of ``n_rollouts``);
-* after every ``tell`` pycma's ``es.stop()`` is consulted. With ``restarts`` left, CMA-ES restarts as
+* after every ``tell`` pycma's ``es.stop()`` is consulted; once it fires the strategy has *stopped*
+  (:meth:`CMAES.stop` is pycma's stop dict): the distribution stays where pycma left it, later batches
+  are drawn from it and ``tell`` changes nothing. With ``restarts``, ``make_strategy`` wraps it in the
+  restart controller (:class:`~trainers.strategies.restarts.Restarts`), which restarts it as
   ``cma.fmin(..., restarts=k, incpopsize=2)`` does (IPOP-CMA-ES): from the initial mean and step size
-  with the population multiplied by ``incpopsize`` per restart. With none left it has *stopped*: the
-  distribution stays where pycma left it, later batches are drawn from it and ``tell`` changes nothing.
-  As in ``fmin``, the stop reasons ``ftarget``, ``maxfevals`` and ``callback`` end the run even when
-  restarts are left.
+  with the population multiplied by ``incpopsize`` per restart. As in ``fmin``, the stop reasons
+  ``ftarget``, ``maxfevals`` and ``callback`` end the run even when restarts are left.
 
 pycma draws its samples with ``np.random`` unless told otherwise; here its ``randn`` option is pointed at
 the strategy's own generator, so a seed fixes the run. ``get_state`` stores pycma's object as plain data
@@ -28,14 +29,22 @@ import numpy as np
 
 from dreps_gym import Gaussian
 from dreps_gym.extras import require
-from dreps_gym.limits import MAX_COUNT, MAX_INCPOPSIZE, MAX_POPULATION, MAX_RESTARTS, grown
+from dreps_gym.limits import MAX_COUNT, MAX_INCPOPSIZE, MAX_POPULATION
 from dreps_gym.validation import check_count, check_positive, check_samples, short_repr
-from trainers.strategies.base import Strategy, StrategyState, check_fixed_population, cma_info
+from trainers.strategies.base import Strategy, StrategyState, check_fixed_population, check_stop, cma_info
+from trainers.strategies.restarts import (
+    RESTART_DEFAULTS,
+    Run,
+    check_restart_params,
+    check_run,
+    optima_state,
+    restore_optima,
+)
 
 #: Options the strategy sets itself; users change them through the strategy's own parameters.
 _RESERVED_OPTIONS = {"popsize": "popsize", "randn": "seed", "seed": "seed", "CMA_stds": "the initial cov"}
 #: Stop reasons after which ``cma.fmin`` does not restart either.
-_FINAL_STOPS = ("ftarget", "maxfevals", "callback")
+_FINAL_STOPS = frozenset({"ftarget", "maxfevals", "callback"})
 #: pycma attributes that are not part of the search state: settings rebuilt from the options, logging,
 #: caches of evaluated solutions, wall-clock timers.
 _NOT_STATE = frozenset(
@@ -200,27 +209,42 @@ class CMAES(Strategy):
     """
 
     name = "cmaes"
-    defaults: ClassVar[dict[str, Any]] = {
-        "popsize": None,
-        "cma_options": None,
-        "restarts": 0,
-        "incpopsize": 2.0,
-    }
+    defaults: ClassVar[dict[str, Any]] = {"popsize": None, "cma_options": None, **RESTART_DEFAULTS}
+    final_stops = _FINAL_STOPS
 
-    def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None, **params: Any) -> None:
+    def __init__(
+        self,
+        mean: np.ndarray,
+        cov: np.ndarray,
+        seed: int | np.random.Generator | None = None,
+        *,
+        run: Run | None = None,
+        **params: Any,
+    ) -> None:
+        """``run``: the restart controller's run this strategy is (``restarts`` > 0 needs one); run k > 0
+        starts with the population ``N₀ · incpopsize^k``."""
         super().__init__(mean, cov, seed)
         self.params = self._validate({**self.defaults, **params})
+        self._run = check_run(self.params, run)
         stds = np.sqrt(np.diag(self._policy.cov))
         self._x0 = self._policy.mean.copy()
         self._sigma0 = check_positive(float(stds.mean()), "cov")
         self._stds = stds / self._sigma0
-        self._restart = 0
         self._stopped = False
         self._stop: dict[str, Any] = {}
         self.best_reward = -math.inf
         self._pending: np.ndarray | None = None
-        self._es = self._make_es(self.params["popsize"])
-        self._popsize0 = int(self._es.popsize)
+        self._es = self._make_es(self._run_popsize(run))
+        self._popsize0 = int(self._es.popsize) if run is None or run.population0 is None else run.population0
+        if run is not None and run.index > 0:  # a restart's policy is pycma's fresh one (C0 up to rounding)
+            self._policy = self._current_gaussian()
+
+    def _run_popsize(self, run: Run | None) -> int | None:
+        """The population: ``popsize`` (None: pycma's default) in a first run, ``N₀ · incpopsize^k`` (at
+        least 2, pycma's smallest) in run k > 0."""
+        if run is None or run.index == 0 or run.popsize is None:
+            return self.params["popsize"]
+        return max(2, run.popsize)
 
     def _validate(self, params: dict[str, Any]) -> dict[str, Any]:
         unknown = sorted(set(params) - set(self.defaults))
@@ -228,15 +252,7 @@ class CMAES(Strategy):
             raise ValueError(f"unknown parameter(s) for strategy 'cmaes': {', '.join(unknown)}")
         if params["popsize"] is not None:
             params["popsize"] = check_count(params["popsize"], "popsize", 2, MAX_POPULATION)
-        params["restarts"] = check_count(params["restarts"], "restarts", 0, MAX_RESTARTS)
-        incpopsize = params["incpopsize"]
-        if (
-            isinstance(incpopsize, bool)
-            or not isinstance(incpopsize, (int, float))
-            or not 1 <= incpopsize <= MAX_INCPOPSIZE
-        ):
-            raise ValueError(f"incpopsize must be a number in [1, {MAX_INCPOPSIZE:g}], got {incpopsize!r}")
-        params["incpopsize"] = float(incpopsize)
+        params = check_restart_params(params)
         params["cma_options"] = check_cma_options(params["cma_options"]) or None
         return params
 
@@ -290,37 +306,19 @@ class CMAES(Strategy):
             raise ValueError("CMA-ES needs ask() before each tell()")
         if len(thetas) != len(self._pending):
             raise ValueError(f"thetas has {len(thetas)} rows but ask() gave {len(self._pending)}")
-        popsize, restarts = len(thetas), self._restart
         self._pending = None
         self.best_reward = max(self.best_reward, float(rewards.max()))
-        old_policy = self.policy
+        old_policy, stop = self.policy, {}
         if not self._stopped:
             self._es.tell(list(thetas), list(-rewards))
             self._policy = self._current_gaussian()
             self.n_updates += 1
-            self._after_tell()
-        return {
-            **cma_info(self._policy, old_policy, self._es.sigma, rewards, self.best_reward),
-            "stop": dict(self._stop) if self._restart > restarts or self._stopped else {},
-            "stopped": self._stopped,
-            "restart": self._restart,
-            "popsize": popsize,
-        }
-
-    def _after_tell(self) -> None:
-        """Consult ``es.stop()``: restart (IPOP) while restarts are left, else keep the final state."""
-        stop = self._es.stop()
-        if not stop:
-            return
-        self._stop = _jsonable(dict(stop))
-        final = any(key in stop for key in _FINAL_STOPS)
-        if final or self._restart >= self.params["restarts"]:
-            self._stopped = True
-            return
-        self._restart += 1
-        popsize = grown(self._popsize0, self.params["incpopsize"], self._restart, MAX_POPULATION)
-        self._es = self._make_es(max(2, popsize))
-        self._policy = self._current_gaussian()
+            stop = _jsonable(dict(self._es.stop()))
+            if stop:  # pycma's stop test fired: halt (a restart controller may start the next run)
+                self._stopped, self._stop = True, stop
+        return cma_info(
+            self._policy, old_policy, self._es.sigma, rewards, self.best_reward, dict(stop), self._stopped
+        )
 
     def _current_gaussian(self) -> Gaussian:
         """pycma's distribution N(m, σ² C) (C including the CMA_stds scaling), made symmetric PD.
@@ -351,7 +349,7 @@ class CMAES(Strategy):
                 "popsize": self.batch_size,
                 "popsize0": self._popsize0,
                 "sigma0": self._sigma0,
-                "restart": self._restart,
+                "restart": 0 if self._run is None else self._run.index,
                 "stopped": self._stopped,
                 "stop": self._stop,
                 "best_reward": self.best_reward if math.isfinite(self.best_reward) else None,
@@ -361,6 +359,10 @@ class CMAES(Strategy):
         )
         arrays.update({f"cma.{path}": value for path, value in es_arrays.items()})
         arrays.update(x0=self._x0, stds0=self._stds)
+        if self._run is not None:
+            optima_data, optima_arrays = optima_state(self._run.optima, self.dim)
+            data["cma"].update(optima_data)
+            arrays.update(optima_arrays)
         if self._pending is not None:
             arrays["pending"] = self._pending
         return data, arrays
@@ -372,7 +374,7 @@ class CMAES(Strategy):
                 "CMA-ES state: data lacks 'cma' (files from before format 2 held a pickle, "
                 "which is never loaded; re-train or re-save with this version)"
             )
-        known = {"mean", "cov", "pending", "x0", "stds0"} | {
+        known = {"mean", "cov", "pending", "x0", "stds0", "optima_means", "optima_covs"} | {
             f"cma.{p}" for p, k in state.get("kinds", {}).items() if _is_array_kind(k)
         }
         unexpected = sorted(set(arrays) - known)
@@ -386,9 +388,11 @@ class CMAES(Strategy):
         self._stds = np.array(arrays["stds0"], dtype=np.float64).reshape(self.dim)
         self._sigma0 = check_positive(float(state["sigma0"]), "cma.sigma0")
         self._popsize0 = check_count(state["popsize0"], "cma.popsize0", 2, MAX_POPULATION)
-        self._restart = check_count(state["restart"], "cma.restart", 0, self.params["restarts"])
+        restart = check_count(state["restart"], "cma.restart", 0, self.params["restarts"])
         self._stopped = bool(state["stopped"])
-        self._stop = dict(state.get("stop") or {})
+        self._stop = check_stop(state.get("stop"), "cma.stop")
+        if self._run is not None:
+            self._restore_run(self._run, restart, state, arrays)
         best = state.get("best_reward")
         self.best_reward = -math.inf if best is None else float(best)
         self._es = self._make_es(check_count(state["popsize"], "cma.popsize", 2, MAX_POPULATION))
@@ -400,6 +404,15 @@ class CMAES(Strategy):
             self._es.timer = ElapsedWCTime()
         self._pending = np.asarray(arrays["pending"], dtype=np.float64) if "pending" in arrays else None
         self._check_restored(arrays)
+
+    def _restore_run(
+        self, run: Run, restart: int, state: dict[str, Any], arrays: dict[str, np.ndarray]
+    ) -> None:
+        """The run this state was saved in: its number, N₀ and the optima (none in files from before the
+        restart controller, which kept no optima of a CMA-ES)."""
+        run.index, run.population0 = restart, self._popsize0
+        rewards = state.get("optima_rewards", [])
+        run.optima[:] = restore_optima(rewards, arrays, self.dim, restart + 1, "cma.optima_rewards")
 
     def _check_restored(self, arrays: Mapping[str, np.ndarray]) -> None:
         """pycma's restored distribution must be finite and PD, and agree with the saved policy."""

@@ -18,7 +18,8 @@ the recent best/worst values that the stop test reads, the cached eigendecomposi
 built with the same settings: no pickle, and a continued run is bit-identical to an uninterrupted one.
 
 When ``cmaes``' own stop test (``should_stop``) fires, the strategy has *stopped*, as pycma's does with no
-restarts left: the distribution stays, later batches are drawn from it and ``tell`` changes nothing.
+restarts left: the distribution stays, later batches are drawn from it and ``tell`` changes nothing. The
+package does not say which of its tests fired, so the stop dict is :data:`STOP` (``{"should_stop": true}``).
 """
 
 from __future__ import annotations
@@ -51,6 +52,8 @@ _FIELDS = frozenset(_ARRAYS.values()) | frozenset(_CACHE.values())
 
 #: The smallest population: with fewer than 4 the package's rank-μ learning rate is 0.
 MIN_POPSIZE = 4
+#: The stop dict once ``should_stop()`` is true (the package names no reason).
+STOP: dict[str, Any] = {"should_stop": True}
 
 
 class _Normal:
@@ -144,15 +147,17 @@ class _CmaesPackage(Strategy):
             raise ValueError(f"{self.name}: thetas must be below 1e32 in absolute value")
         self._pending = None
         self.best_reward = max(self.best_reward, float(rewards.max()))
-        old_policy = self.policy
+        old_policy, stop = self.policy, {}
         if not self._stopped:
             self._es.tell([(theta, -float(r)) for theta, r in zip(thetas, rewards, strict=True)])
             self._policy = self._current_gaussian()
             self.n_updates += 1
             with np.errstate(invalid="ignore"):  # sep-CMA's test takes √C, negative entries included
                 self._stopped = bool(self._es.should_stop())
-        info = cma_info(self._policy, old_policy, self._es._sigma, rewards, self.best_reward)
-        return {**info, "stopped": self._stopped, "popsize": len(thetas)}
+            if self._stopped:
+                stop = self._stop = dict(STOP)
+        sigma = self._es._sigma
+        return cma_info(self._policy, old_policy, sigma, rewards, self.best_reward, stop, self._stopped)
 
     def _current_gaussian(self) -> Gaussian:
         """The distribution the next ``ask`` samples: N(m, σ² B D² Bᵀ) from the optimiser's own
@@ -213,6 +218,7 @@ class _CmaesPackage(Strategy):
         self._es = self._make_es()  # σ0 sets the stop test's tolerance; the rest is overwritten
         self._restore_es(state, arrays)
         self._stopped = bool(state.get("stopped", False))
+        self._stop = dict(STOP) if self._stopped else {}
         best = state.get("best_reward")
         self.best_reward = -math.inf if best is None else _finite(best, "es.best_reward")
         self._pending = np.asarray(arrays["pending"], dtype=np.float64) if "pending" in arrays else None

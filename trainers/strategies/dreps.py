@@ -121,11 +121,12 @@ class DREPS(REPS):
         the paper's 1/sqrt|R̄| split). With ``memory_nu_min=0`` only KL(π ‖ g) ≥ ξ acts.
         """
         keep = self.params["restart_memory"]
-        count = len(self._optima) if keep is True else int(keep)
+        optima = self._run.optima if self._run is not None else []
+        count = len(optima) if keep is True else int(keep)
         if not count:
             return []
         shape = self._initial.scaled(self.params["memory_scale"] ** 2)
-        return [shape.moved(g.mean) for g, _ in self._optima[-count:]]
+        return [shape.moved(g.mean) for g, _ in optima[-count:]]
 
     def _update(
         self, thetas: np.ndarray, rewards: np.ndarray, log_sampling: np.ndarray, log_policy: np.ndarray

@@ -7,9 +7,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dreps_gym import Gaussian
-from dreps_gym.numerics import mean_of
 from dreps_gym.validation import check_samples
-from trainers.strategies.base import Strategy, StrategyState, check_population
+from trainers.strategies.base import Strategy, StrategyState, check_population, common_info
 
 
 class RandomSearch(Strategy):
@@ -51,13 +50,7 @@ class RandomSearch(Strategy):
             self.best_reward = float(rewards[best])
             self._policy = Gaussian(thetas[best], self._sampling.cov)
         self.n_updates += 1
-        return {
-            "kl": self.policy.kl(old_policy),
-            "entropy": self.policy.entropy(),
-            "guard": "none",
-            "reward_mean": mean_of(rewards),
-            "reward_max": float(rewards.max()),
-        }
+        return common_info(self.policy, old_policy, rewards, {}, False)
 
     def get_state(self) -> StrategyState:
         data, arrays = super().get_state()
@@ -70,7 +63,3 @@ class RandomSearch(Strategy):
         self._sampling = Gaussian(arrays["sampling_mean"], arrays["sampling_cov"])
         best = data.get("best_reward")
         self.best_reward = -np.inf if best is None else float(best)
-
-
-#: Registry of built-in strategies; ``"nreps"`` is the paper's other spelling of nDREPS. ``cmaes`` needs
-#: the ``cma`` package (the ``baselines`` extra), imported only when a CMA-ES strategy is built.

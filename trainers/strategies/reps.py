@@ -1,4 +1,4 @@
-"""REPS as an ask/tell strategy (pycma's shape), with sample reuse, the KL guard and IPOP restarts.
+"""REPS as an ask/tell strategy (pycma's shape), with sample reuse, the KL guard and a stop test.
 
 A strategy keeps the policy, its random generator and the FIFO buffer of reused rollouts; the maths is
 in :mod:`dreps_gym`. Reused samples come from earlier policies, so by default each update weights them
@@ -12,6 +12,7 @@ buffer, the variants of the fit, the step-size path and the persistence, and rep
 
 from __future__ import annotations
 
+import logging
 from typing import Any, ClassVar
 
 import numpy as np
@@ -23,8 +24,19 @@ from dreps_gym.gaussian import within_reach
 from dreps_gym.limits import MAX_KL, MAX_POPULATION, MAX_REUSE
 from dreps_gym.numerics import logsumexp_rows, mean_of
 from dreps_gym.validation import check_count, check_non_negative, check_positive, check_samples
-from trainers.strategies.base import StrategyState
-from trainers.strategies.restarts import IpopRestarts
+from trainers.strategies.base import Strategy, StrategyState, check_stop, largest_std
+from trainers.strategies.restarts import (
+    RESTART_DEFAULTS,
+    RESTART_TOLFUN,
+    RESTART_TOLSTD,
+    TOLUPSIGMA,
+    Run,
+    check_population0,
+    check_restart_params,
+    check_run,
+    optima_state,
+    restore_optima,
+)
 from trainers.strategies.reuse import check_reuse_buffer
 
 REUSE_WEIGHTINGS = ("mixture", "none")
@@ -60,9 +72,15 @@ DIAGONAL_FROM = 40
 #: The improved variant's reuse: this many earlier rollouts per rollout of the current batch (the
 #: paper's 200 of 50; every figure of docs/benchmarks.md was measured at this ratio).
 REUSE_PER_ROLLOUT = 4
+#: The REPS family's stop reasons and the value each reports (its threshold, as pycma's stop dict does):
+#: ``tolupsigma`` ends every run; ``tolstd`` and ``tolfun`` end a run of a restarting strategy only (a
+#: strategy without restarts goes on narrowing, as the paper's algorithm does).
+STOP_VALUES = {"tolstd": RESTART_TOLSTD, "tolfun": RESTART_TOLFUN, "tolupsigma": TOLUPSIGMA}
+#: The runaway warning goes to the restarts' logger, where the stop tests' constants live.
+LOGGER = logging.getLogger("trainers.strategies.restarts")
 
 
-class REPS(IpopRestarts):
+class REPS(Strategy):
     """Episodic REPS (``docs/theory.md``) with sample reuse and the KL guard.
 
     Parameters: ``epsilon`` (KL bound), ``n_reuse`` (how many earlier rollouts are kept, FIFO),
@@ -73,9 +91,11 @@ class REPS(IpopRestarts):
     :class:`dreps_gym.adaptation.FitRule`.
     REPS is the baseline, so its default is the paper's update.
 
-    Restarts (IPOP, :class:`trainers.strategies.restarts.IpopRestarts`): ``restarts`` (how many, default
-    0: never restart) and ``incpopsize`` (population factor per restart); ``n_reuse`` grows with the
-    population, and a restart starts with an empty reuse buffer.
+    Restarts (IPOP, :class:`trainers.strategies.restarts.Restarts`): ``restarts`` (how many, default
+    0: never restart) and ``incpopsize`` (population factor per restart); ``make_strategy`` then runs
+    each run as a REPS given its :class:`~trainers.strategies.restarts.Run`, ``n_reuse`` grows with the
+    population, and a restart starts with an empty reuse buffer. Its stop test (:meth:`stop`):
+    ``tolupsigma`` always, ``tolstd`` and ``tolfun`` in a restarting run (:data:`STOP_VALUES`).
     """
 
     name = "reps"
@@ -90,15 +110,29 @@ class REPS(IpopRestarts):
         "cov_rate": None,
         "step_size": None,
         "covariance": None,
-        **IpopRestarts.restart_defaults,
+        **RESTART_DEFAULTS,
     }
 
-    def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None, **params: Any) -> None:
+    def __init__(
+        self,
+        mean: np.ndarray,
+        cov: np.ndarray,
+        seed: int | np.random.Generator | None = None,
+        *,
+        run: Run | None = None,
+        **params: Any,
+    ) -> None:
+        """``run``: the restart controller's run this strategy is (``restarts`` > 0 needs one)."""
         super().__init__(mean, cov, seed)
         unknown = sorted(set(params) - set(self.defaults))
         if unknown:
             raise ValueError(f"unknown parameter(s) for strategy {self.name!r}: {', '.join(unknown)}")
         self.params = self._validate({**self.defaults, **params})
+        self._run = check_run(self.params, run)
+        self._initial = self.policy
+        self._initial_std = largest_std(self.policy.cov)
+        self._run_best = np.zeros(0)  # best batch reward of each update of the run (restarting only)
+        self._run_range = 0.0  # the run's first batch reward range
         if self._diagonal:
             self._policy = self._initial = diagonal_policy(self.policy, "cov")
         self._buffer_thetas = np.zeros((0, self.dim))
@@ -128,7 +162,7 @@ class REPS(IpopRestarts):
             raise ValueError(f"cov_rate must be one of {RATES} or None, got {params['cov_rate']!r}")
         if params["covariance"] is not None and params["covariance"] not in COVARIANCES:
             raise ValueError(f"covariance must be one of {COVARIANCES} or None, got {params['covariance']!r}")
-        return self._validate_restarts(params)
+        return check_restart_params(params)
 
     def _setting(self, key: str) -> Any:
         """A variant-controlled parameter: its explicit value, else the variant's preset."""
@@ -156,21 +190,83 @@ class REPS(IpopRestarts):
         n_reuse = self._setting("n_reuse")
         if n_reuse is None:
             return min(REUSE_PER_ROLLOUT * batch, MAX_REUSE)
-        return self._grown(n_reuse, MAX_REUSE)
+        return n_reuse if self._run is None else self._run.grown(n_reuse, MAX_REUSE)
 
     # ------------------------------------------------------------------ ask / tell
     def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
         """Update from rollouts drawn from the current policy; returns the update's info dict."""
         thetas, rewards = check_samples(thetas, rewards, self.dim)
-        if self.params["restarts"]:
-            return self._tell_restarting(thetas, rewards)
         if self._stopped:
-            return {**self._stopped_info(rewards), "stop": "", "stopped": True}
+            return self._stopped_info(rewards)
         info = self._tell(thetas, rewards)
-        if self._ran_away():
-            self._stop_run("tolupsigma")
-            info.update(stop="tolupsigma", stopped=True)
+        reasons = self._converged(rewards)
+        if reasons:
+            self._halt(reasons)
+        info.update(stop=dict(reasons), stopped=self._stopped, popsize=len(rewards))
         return info
+
+    # ------------------------------------------------------------------ the stop test
+    def _converged(self, rewards: np.ndarray) -> dict[str, Any]:
+        """The reasons the run ends after this update (``{}`` while it goes on).
+
+        ``tolupsigma``: see :meth:`_ran_away`. In a restarting run also ``tolstd``: largest std <
+        :data:`RESTART_TOLSTD` × the initial one; ``tolfun``: the best batch reward improved by less
+        than :data:`RESTART_TOLFUN` × the run's first batch reward range over the last
+        ``k = 10 + ⌈30 D / N⌉`` updates.
+        """
+        if self._run is None:
+            return self._reasons("tolupsigma") if self._ran_away() else {}
+        if not self._run_best.size:
+            spread = float(rewards.max() - rewards.min())
+            self._run_range = spread if np.isfinite(spread) and spread > 0.0 else 1.0
+        self._run_best = np.append(self._run_best, float(rewards.max()))
+        if self._ran_away():
+            return self._reasons("tolupsigma")
+        if self.policy.largest_std < RESTART_TOLSTD * self._initial_std:
+            return self._reasons("tolstd")
+        k = 10 + int(np.ceil(30.0 * self.dim / rewards.size))
+        if self._run_best.size > k:
+            before, recent = self._run_best[:-k].max(), self._run_best[-k:].max()
+            if recent - before < RESTART_TOLFUN * self._run_range:
+                return self._reasons("tolfun")
+        return {}
+
+    @staticmethod
+    def _reasons(reason: str) -> dict[str, Any]:
+        return {reason: STOP_VALUES[reason]}
+
+    def _ran_away(self) -> bool:
+        """True when the largest std exceeds :data:`TOLUPSIGMA` × the initial one (pycma's ``tolupsigma``):
+        the step size grows without end, which only an unbounded reward makes it do. The trace bounds
+        the largest eigenvalue from above, so the eigenvalues are computed only near the cap."""
+        limit = TOLUPSIGMA * self._initial_std
+        if float(self.policy.variances.sum()) <= limit * limit:
+            return False
+        return self.policy.largest_std > limit
+
+    def _halt(self, reasons: dict[str, Any]) -> None:
+        """End the run: the distribution stays final and ``tell`` changes nothing. A runaway that no
+        restart follows is worth a warning: the policy it leaves is the widest one of the run."""
+        self._stopped, self._stop = True, reasons
+        if "tolupsigma" in reasons and (self._run is None or self._run.index >= self.params["restarts"]):
+            LOGGER.warning(
+                "%s stopped after %d updates (tolupsigma): the largest std is %.3g times the initial one; "
+                "the policy is kept as it is (finite and positive definite)",
+                self.name, self.n_updates, self.policy.largest_std / self._initial_std,
+            )  # fmt: skip
+
+    def _stopped_info(self, rewards: np.ndarray) -> dict[str, Any]:
+        """The info of a ``tell`` after the strategy has stopped: the batch only, nothing learnt."""
+        return {
+            "kl": 0.0,
+            "entropy": self.policy.entropy(),
+            "guard": "none",
+            "reward_mean": mean_of(rewards),
+            "reward_max": float(rewards.max()),
+            "stop": {},
+            "stopped": True,
+            "popsize": len(rewards),
+        }
 
     def _tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
         batch_id = self.n_updates
@@ -242,14 +338,6 @@ class REPS(IpopRestarts):
         info.update(step_size_factor=factor, kl=kl, entropy=scaled.entropy())
         return scaled
 
-    def _reset_run(self) -> None:
-        """A restart: forget the reuse buffer and the step-size path of the converged run."""
-        self._buffer_thetas, self._buffer_rewards = np.zeros((0, self.dim)), np.zeros(0)
-        self._buffer_batch = np.zeros(0, dtype=np.int64)
-        self._batch_policies = {}
-        self._densities = {}
-        self._path = np.zeros(self.dim)
-
     def _log_densities(self, thetas: np.ndarray, fresh: int, batch_id: int) -> dict[int, np.ndarray]:
         """log q_b(θ_k) of every kept and fresh sample under each live batch policy b (only the current
         policy's with ``reuse_weighting="none"``).
@@ -317,7 +405,7 @@ class REPS(IpopRestarts):
         data.update(
             params=self.params, batch_ids=ids, diagonal=self.policy.is_diagonal, initial_std=self._initial_std
         )
-        if self._stopped and not self.params["restarts"]:
+        if self._stopped and self._run is None:
             data.update(stopped=True, stop=self._stop)
         arrays.update(
             step_size_path=self._path,
@@ -331,11 +419,50 @@ class REPS(IpopRestarts):
         )
         if ids and all(i in self._densities for i in ids):  # resumes with the very same numbers
             arrays["buffer_log_densities"] = np.column_stack([self._densities[i] for i in ids])
-        if self.params["restarts"]:
-            restart_data, restart_arrays = self._restart_state()
+        if self._run is not None:
+            restart_data, restart_arrays = self._restart_state(self._run)
             data["restart"] = restart_data
             arrays.update(restart_arrays)
         return data, arrays
+
+    def _restart_state(self, run: Run) -> StrategyState:
+        """The run's part of the saved state (a restarting strategy's only)."""
+        optima_data, optima_arrays = optima_state(run.optima, self.dim)
+        data = {
+            "restart": run.index,
+            "stopped": self._stopped,
+            "stop": self._stop,
+            "population0": run.population0,
+            "run_range": self._run_range,
+            **optima_data,
+        }
+        arrays = {
+            "initial_mean": self._initial.mean,
+            "initial_cov": self._initial.cov,
+            "run_best": self._run_best,
+            **optima_arrays,
+        }
+        return data, arrays
+
+    def _set_restart_state(self, run: Run, state: Any, arrays: dict[str, np.ndarray]) -> None:
+        """Restore what :meth:`_restart_state` saved (a file's ``stop`` from before the stop dicts is a
+        reason's name, or "")."""
+        if not isinstance(state, dict):
+            raise ValueError("strategy state: 'restart' must be a mapping")
+        self._initial = Gaussian(arrays["initial_mean"], arrays["initial_cov"])
+        self._initial_std = largest_std(self._initial.cov)
+        run.index = check_count(state["restart"], "restart.restart", 0, self.params["restarts"])
+        if not isinstance(state["stopped"], bool):
+            raise ValueError(f"restart.stopped must be true or false, got {state['stopped']!r}")
+        self._stopped = state["stopped"]
+        self._stop = check_stop(state.get("stop"), "restart.stop", STOP_VALUES)
+        run.population0 = check_population0(state.get("population0"), "restart.population0")
+        self._run_range = check_non_negative(state["run_range"], "restart.run_range")
+        self._run_best = np.asarray(arrays["run_best"], dtype=np.float64).reshape(-1)
+        optima = restore_optima(
+            state["optima_rewards"], arrays, self.dim, run.index + 1, "restart.optima_rewards"
+        )
+        run.optima[:] = optima
 
     def set_state(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
         super().set_state(data, arrays)
@@ -357,8 +484,8 @@ class REPS(IpopRestarts):
         self._buffer_rewards = np.asarray(arrays["buffer_rewards"], dtype=np.float64)
         self._buffer_batch = np.asarray(arrays["buffer_batch"], dtype=np.int64)
         state = data.get("restart")
-        if self.params["restarts"] and state is not None:
-            self._set_restart_state(state, arrays)
+        if self._run is not None and state is not None:
+            self._set_restart_state(self._run, state, arrays)
         check_reuse_buffer(
             self._buffer_thetas, self._buffer_rewards, self._buffer_batch, data["batch_ids"],
             len(arrays["batch_means"]), self.n_updates, self._n_reuse(MAX_POPULATION),
@@ -377,8 +504,9 @@ class REPS(IpopRestarts):
             if not np.all(np.isfinite(densities)):
                 raise ValueError("strategy state: buffer_log_densities must be finite")
             self._densities = dict(zip(sorted(self._batch_policies), densities.T.copy(), strict=True))
-        if data.get("stopped") is True and not self.params["restarts"]:
-            self._stopped, self._stop = True, str(data.get("stop", ""))
+        if data.get("stopped") is True and self._run is None:
+            self._stopped = True
+            self._stop = check_stop(data.get("stop"), "strategy.stop", STOP_VALUES)
         if "initial_std" in data:  # the step-size cap's reference (files from before it: the constructor's)
             self._initial_std = check_positive(data["initial_std"], "strategy.initial_std")
         if data.get("diagonal") is True:  # files store covariances; the model is diagonal again
@@ -387,9 +515,9 @@ class REPS(IpopRestarts):
                 i: diagonal_policy(g, "strategy.batch_covs") for i, g in self._batch_policies.items()
             }
         state = data.get("restart")
-        if not self.params["restarts"] or state is None:
+        if self._run is None or state is None:
             return
-        self._set_restart_state(state, arrays)
+        self._set_restart_state(self._run, state, arrays)
         if self.policy.is_diagonal:
             self._initial = diagonal_policy(self._initial, "strategy.initial_cov")
 

@@ -1,248 +1,273 @@
-"""IPOP restarts (pycma's shape) for the REPS family: converge, restart bigger, keep what was found.
+"""IPOP restarts as a controller that wraps any strategy: converge, restart bigger, keep what was found.
 
-A restarting strategy runs until its own convergence test fires, keeps the converged policy in
-:attr:`IpopRestarts.optima`, and starts again from the initial distribution with a population grown by
-``incpopsize`` (Auger & Hansen's IPOP-CMA-ES). With no restarts left it has :attr:`stopped`: later
-batches are drawn from the final policy and ``tell`` changes nothing. ``restarts=0`` (the default)
-never restarts and leaves every update exactly as without this mixin.
+:class:`Restarts` is pycma's ``fmin(..., restarts=k, incpopsize=f)`` (Auger & Hansen's IPOP-CMA-ES) and
+evosax's ``IPOPRestart(strategy_factory, ...)`` in this package's ask/tell shape. It holds one inner
+strategy per run, built by a factory given the :class:`Run` (its number k, the population
+``N₀ · incpopsize^k``, the optima found so far) and the controller's random generator. Each strategy
+runs its own stop test (:meth:`~trainers.strategies.base.Strategy.stop`) and halts when it fires; the
+controller then keeps the converged policy in :attr:`Restarts.optima` and, with restarts left and no
+final reason among the stops (``final_stops``: pycma's ``ftarget``, ...), starts the next run from the
+initial distribution. With none left the last run stays halted: later batches are drawn from its final
+policy and ``tell`` changes nothing.
 
-The mixin owns the restart bookkeeping and its part of the saved state; the strategy it is mixed into
-provides ``_tell`` (one update), ``_reset_run`` (forget the current run's samples) and ``params``.
+``make_strategy(name, ..., restarts=k, incpopsize=f)`` returns a strategy wrapped this way whenever
+``k > 0`` (:func:`restarting`); ``restarts=0`` returns the strategy itself, so its updates are exactly
+those of a strategy that never heard of restarts. The inner strategy keeps the whole state in its own
+layout (the run's number and N₀, the optima, its stop), so a model file has one layout per strategy,
+the same before and after the controller existed.
 """
 
 from __future__ import annotations
 
-import abc
-import logging
-from typing import Any, ClassVar
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from dreps_gym import Gaussian
 from dreps_gym.limits import MAX_INCPOPSIZE, MAX_POPULATION, MAX_RESTARTS, grown
-from dreps_gym.numerics import mean_of
-from dreps_gym.validation import check_count, check_non_negative
-from trainers.strategies.base import Strategy, StrategyState, check_population, largest_std
+from dreps_gym.validation import check_count, check_seed
+from trainers.strategies.base import Strategy, StrategyState, check_population
 
-#: A restarting run has converged when its largest std is below this fraction of the initial largest
-#: std. The harness ends a run as collapsed at 1e-8 (``COLLAPSE_RATIO`` of the benchmark runner), so a
-#: restart must fire long before; at 1e-3 a run on a quadratic basin is already within ~1e-6 of the
-#: initial reward gap, finer than the 0.1 % target, and the steps below that only polish one optimum.
+#: A restarting REPS-family run has converged when its largest std is below this fraction of the
+#: initial largest std. The harness ends a run as collapsed at 1e-8 (``COLLAPSE_RATIO`` of the benchmark
+#: runner), so a restart must fire long before; at 1e-3 a run on a quadratic basin is already within
+#: ~1e-6 of the initial reward gap, finer than the 0.1 % target, and the steps below that only polish
+#: one optimum.
 RESTART_TOLSTD = 1e-3
 #: ... or when the best batch reward improved by less than this fraction of the run's first batch reward
 #: range over the last ``k = 10 + ⌈30 D / N⌉`` updates (pycma's tolfun/tolflatfitness history length;
 #: the strategy never sees the mean's reward, only the batches').
 RESTART_TOLFUN = 1e-9
-#: Every run stops (or, with restarts left, restarts) once its largest standard deviation exceeds this
-#: many times the initial one: pycma's ``tolupsigma`` (1e20, "creeping behaviour"). Only an unbounded
-#: reward — a slope that never ends, such as ``reward = θ.sum()`` — makes the step-size path widen the
-#: distribution without end; each update's variance factor is bounded by the KL bound, so the run stops
-#: with every number far inside float64 (the mean has moved at most a few stds per update).
+#: Every REPS-family run stops (or, with restarts left, restarts) once its largest standard deviation
+#: exceeds this many times the initial one: pycma's ``tolupsigma`` (1e20, "creeping behaviour"). Only
+#: an unbounded reward — a slope that never ends, such as ``reward = θ.sum()`` — makes the step-size
+#: path widen the distribution without end; each update's variance factor is bounded by the KL bound,
+#: so the run stops with every number far inside float64 (the mean has moved at most a few stds per
+#: update).
 TOLUPSIGMA = 1e20
-LOGGER = logging.getLogger(__name__)
+#: The restart parameters every restartable strategy accepts, and their defaults.
+RESTART_DEFAULTS: dict[str, Any] = {"restarts": 0, "incpopsize": 2.0}
 
 
-class IpopRestarts(Strategy):
-    """Restart bookkeeping: ``restarts`` (how many, default 0) and ``incpopsize`` (population factor).
+def check_restart_params(params: dict[str, Any]) -> dict[str, Any]:
+    """``restarts`` an integer in [0, :data:`~dreps_gym.limits.MAX_RESTARTS`], ``incpopsize`` a number in
+    [1, :data:`~dreps_gym.limits.MAX_INCPOPSIZE`] (as a float); the other entries are left as they are."""
+    params["restarts"] = check_count(params["restarts"], "restarts", 0, MAX_RESTARTS)
+    incpopsize = params["incpopsize"]
+    if (
+        isinstance(incpopsize, bool)
+        or not isinstance(incpopsize, (int, float))
+        or not 1 <= incpopsize <= MAX_INCPOPSIZE
+    ):
+        raise ValueError(f"incpopsize must be a number in [1, {MAX_INCPOPSIZE:g}], got {incpopsize!r}")
+    params["incpopsize"] = float(incpopsize)
+    return params
 
-    A run has converged when its largest std is below :data:`RESTART_TOLSTD` × the initial one or its
-    best batch reward stagnated (:data:`RESTART_TOLFUN`); it then restarts from the initial distribution
-    with the population ``N₀ · incpopsize^k`` (:attr:`batch_size`; N₀ is the first ask's n). As for
-    pycma-IPOP, :attr:`mean` is the current run's mean (a restart moves it back to the initial mean).
+
+@dataclass
+class Run:
+    """What one run of a restarting strategy knows about the restarts: shared by the controller and the
+    run's strategy, which saves and restores it with the rest of its state."""
+
+    #: The run's number k: 0 for the first run, k after k restarts.
+    index: int = 0
+    #: The first run's population N₀: the strategy's own (a CMA-ES's ``popsize``) or the first ask's n;
+    #: None until known.
+    population0: int | None = None
+    #: The population factor per restart.
+    incpopsize: float = 2.0
+    #: Each ended run's final policy and its last batch's mean reward, oldest first (the controller's
+    #: list: a run's strategy sees the optima of the runs before it, and of itself once it has ended).
+    optima: list[tuple[Gaussian, float]] = field(default_factory=list)
+
+    def grown(self, value: int, limit: int = MAX_POPULATION) -> int:
+        """``value`` × incpopsize per restart done: IPOP's growth of the population (and of the REPS
+        family's reuse), never past ``limit`` (:mod:`dreps_gym.limits`)."""
+        return grown(value, self.incpopsize, self.index, limit)
+
+    @property
+    def popsize(self) -> int | None:
+        """This run's population ``N₀ · incpopsize^k`` (at least 1); None while N₀ is unknown."""
+        return None if self.population0 is None else max(1, self.grown(self.population0))
+
+
+def optima_state(optima: list[tuple[Gaussian, float]], dim: int) -> StrategyState:
+    """The optima as saved: their rewards (data) and their means and covariances (arrays)."""
+    data = {"optima_rewards": [r for _, r in optima]}
+    arrays = {
+        "optima_means": np.array([g.mean for g, _ in optima]).reshape(-1, dim),
+        "optima_covs": np.array([g.cov for g, _ in optima]).reshape(-1, dim, dim),
+    }
+    return data, arrays
+
+
+def restore_optima(
+    rewards: Any, arrays: dict[str, np.ndarray], dim: int, most: int, field_name: str
+) -> list[tuple[Gaussian, float]]:
+    """What :func:`optima_state` saved: at most ``most`` optima (one per run so far), each reward with
+    its mean and covariance."""
+    means = np.asarray(arrays.get("optima_means", ()), dtype=np.float64).reshape(-1, dim)
+    covs = np.asarray(arrays.get("optima_covs", ()), dtype=np.float64).reshape(-1, dim, dim)
+    if not isinstance(rewards, list) or not len(rewards) == len(means) == len(covs) <= most:
+        raise ValueError(
+            f"{field_name}: {len(means)} optima are saved for {most - 1} restarts done; optima_rewards, "
+            "optima_means and optima_covs must hold one entry per converged run"
+        )
+    return [(Gaussian(m, c), float(r)) for m, c, r in zip(means, covs, rewards, strict=True)]
+
+
+def check_population0(value: Any, field_name: str, lowest: int = 1) -> int | None:
+    """A saved N₀: None (not known yet) or a population within :data:`~dreps_gym.limits.MAX_POPULATION`."""
+    return None if value is None else check_count(value, field_name, lowest, MAX_POPULATION)
+
+
+#: What builds one run's strategy: ``factory(run, rng)``, ``rng`` the generator every run draws from.
+Factory = Callable[[Run, np.random.Generator], Strategy]
+
+
+class Restarts(Strategy):
+    """IPOP restarts around the strategy ``factory`` builds for each :class:`Run`.
+
+    The controller owns the loop (ask, tell, the stop test's outcome, the next run) and reads the
+    current run's strategy for everything else: its policy, its parameters, its state. Attributes the
+    controller does not have are the current run's (``model.strategy.memory_repulsors()`` of a
+    restarting DREPS, ``_es`` of a restarting CMA-ES). The ``tell`` info is the run's, plus ``restart``
+    (the run's number), ``restarted`` (this ``tell`` began a new run), ``n_optima``; ``stopped`` is the
+    controller's (true only when no run is left).
     """
 
-    #: The restart parameters and their defaults; a subclass merges them into its ``defaults``.
-    restart_defaults: ClassVar[dict[str, Any]] = {"restarts": 0, "incpopsize": 2.0}
-    params: dict[str, Any]
+    def __init__(self, factory: Factory, restarts: int, incpopsize: float, seed: int | None = None) -> None:
+        # no super().__init__: the policy, the generator's draws and the counters are the runs'
+        self._rng = np.random.default_rng(check_seed(seed))
+        params = check_restart_params({"restarts": restarts, "incpopsize": incpopsize})
+        self._restarts = params["restarts"]
+        self._factory = factory
+        self._run = Run(incpopsize=params["incpopsize"])
+        self._inner = factory(self._run, self._rng)
+        self._run.population0 = self._inner.batch_size
+        self.name = self._inner.name
 
-    def __init__(self, mean: np.ndarray, cov: np.ndarray, seed: int | None = None) -> None:
-        super().__init__(mean, cov, seed)
-        self._initial = self.policy
-        self._initial_std = largest_std(self.policy.cov)
-        self._restart = 0
-        self._stopped = False
-        self._stop = ""
-        self._population0: int | None = None
-        self._run_best = np.zeros(0)  # best batch reward of each update of the current run
-        self._run_range = 0.0  # the current run's first batch reward range
-        self._optima: list[tuple[Gaussian, float]] = []  # converged (policy, last batch mean reward)
+    def __getattr__(self, name: str) -> Any:
+        """The current run's attribute (called only for what the controller itself lacks)."""
+        if name.startswith("__") or name in ("_inner", "_run"):
+            raise AttributeError(name)
+        return getattr(self._inner, name)
 
-    @staticmethod
-    def _validate_restarts(params: dict[str, Any]) -> dict[str, Any]:
-        params["restarts"] = check_count(params["restarts"], "restarts", 0, MAX_RESTARTS)
-        incpopsize = params["incpopsize"]
-        if (
-            isinstance(incpopsize, bool)
-            or not isinstance(incpopsize, (int, float))
-            or not 1 <= incpopsize <= MAX_INCPOPSIZE
-        ):
-            raise ValueError(f"incpopsize must be a number in [1, {MAX_INCPOPSIZE:g}], got {incpopsize!r}")
-        params["incpopsize"] = float(incpopsize)
+    # ------------------------------------------------------------------ what the caller reads
+    @property
+    def strategy(self) -> Strategy:
+        """The current run's strategy."""
+        return self._inner
+
+    @property
+    def policy(self) -> Gaussian:
+        return self._inner.policy
+
+    @property
+    def params(self) -> dict[str, Any]:
+        """The parameters the strategy was built with (``restarts`` and ``incpopsize`` among them)."""
+        params: dict[str, Any] = self._inner.params  # type: ignore[attr-defined]
         return params
 
-    # ------------------------------------------------------------------ what the strategy sees
+    @property
+    def n_updates(self) -> int:  # type: ignore[override]
+        return self._inner.n_updates
+
     @property
     def batch_size(self) -> int | None:
-        """The population to ask for next: None (the caller's choice) without restarts or before the
-        first ask, else ``N₀ · incpopsize^k`` after k restarts (N₀: the first ask's n)."""
-        if self.params["restarts"] == 0 or self._population0 is None:
-            return None
-        return max(1, self._grown(self._population0))
+        """The population to ask for next: the run's own (a CMA-ES's ``popsize``), else
+        ``N₀ · incpopsize^k`` after k restarts, N₀ the first ask's n (None before it)."""
+        own = self._inner.batch_size
+        return own if own is not None else self._run.popsize
 
-    def _grown(self, value: int, limit: int = MAX_POPULATION) -> int:
-        """``value`` × incpopsize per restart done: IPOP's growth of the population (and of the reuse),
-        never past ``limit`` (:mod:`dreps_gym.limits`)."""
-        return grown(value, self.params["incpopsize"], self._restart, limit)
+    @property
+    def stopped(self) -> bool:
+        """True once a run has stopped with no restarts left (or for a final reason): it stays halted."""
+        return self._inner.stopped
+
+    @property
+    def restarts_done(self) -> int:
+        return self._run.index
+
+    @property
+    def restarts_left(self) -> int:
+        """How many restarts the controller may still make (0 once it has stopped)."""
+        return 0 if self.stopped else self._restarts - self._run.index
 
     @property
     def optima(self) -> list[tuple[Gaussian, float]]:
-        """Each converged run's final policy and its last batch's mean reward, oldest first."""
-        return list(self._optima)
+        """Each ended run's final policy and its last batch's mean reward, oldest first."""
+        return list(self._run.optima)
 
-    def ask(self, n: int) -> np.ndarray:
-        """Draw ``n`` parameter vectors from the current policy (with restarts, the first n is N₀)."""
-        if self.params["restarts"] and self._population0 is None:
-            self._population0 = check_population(n)
-        return super().ask(n)
+    def stop(self) -> dict[str, Any]:
+        return self._inner.stop()
 
-    # ------------------------------------------------------------------ the hooks of the strategy
-    @abc.abstractmethod
-    def _tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
-        """One update of the current run."""
+    # ------------------------------------------------------------------ ask / tell
+    def ask(self, n: int | None = None) -> np.ndarray:
+        """The current run's ``ask``; the first n of a strategy without a population of its own is N₀."""
+        if self._run.population0 is None:
+            self._run.population0 = check_population(n)
+        return self._inner.ask(n)  # type: ignore[arg-type]
 
-    @abc.abstractmethod
-    def _reset_run(self) -> None:
-        """Forget the current run's samples and adaptation state (called when a restart begins)."""
-
-    # ------------------------------------------------------------------ convergence and restarts
-    def _converged(self, rewards: np.ndarray) -> str:
-        """The stop reason of the current run ("" while it goes on): tolupsigma, tolstd or tolfun.
-
-        ``tolupsigma``: see :meth:`_ran_away`. ``tolstd``: largest std < :data:`RESTART_TOLSTD` × initial.
-        ``tolfun``: the best batch reward improved by less than :data:`RESTART_TOLFUN` × the run's first
-        batch reward range over the last ``k = 10 + ⌈30 D / N⌉`` updates.
-        """
-        if not self._run_best.size:
-            spread = float(rewards.max() - rewards.min())
-            self._run_range = spread if np.isfinite(spread) and spread > 0.0 else 1.0
-        self._run_best = np.append(self._run_best, float(rewards.max()))
-        if self._ran_away():
-            return "tolupsigma"
-        if self.policy.largest_std < RESTART_TOLSTD * self._initial_std:
-            return "tolstd"
-        k = 10 + int(np.ceil(30.0 * self.dim / rewards.size))
-        if self._run_best.size > k:
-            before, recent = self._run_best[:-k].max(), self._run_best[-k:].max()
-            if recent - before < RESTART_TOLFUN * self._run_range:
-                return "tolfun"
-        return ""
-
-    def _ran_away(self) -> bool:
-        """True when the largest std exceeds :data:`TOLUPSIGMA` × the initial one (pycma's ``tolupsigma``):
-        the step size grows without end, which only an unbounded reward makes it do. The trace bounds
-        the largest eigenvalue from above, so the eigenvalues are computed only near the cap."""
-        limit = TOLUPSIGMA * self._initial_std
-        if float(self.policy.variances.sum()) <= limit * limit:
-            return False
-        return self.policy.largest_std > limit
-
-    def _stop_run(self, reason: str) -> None:
-        """End the run for good: the distribution stays final and ``tell`` changes nothing."""
-        self._stopped, self._stop = True, reason
-        LOGGER.warning(
-            "%s stopped after %d updates (%s): the largest std is %.3g times the initial one; the policy "
-            "is kept as it is (finite and positive definite)",
-            self.name, self.n_updates, reason, self.policy.largest_std / self._initial_std,
-        )  # fmt: skip
-
-    def _stopped_info(self, rewards: np.ndarray) -> dict[str, Any]:
-        """The info of a ``tell`` after the strategy has stopped: the batch only, nothing learnt."""
-        return {
-            "kl": 0.0,
-            "entropy": self.policy.entropy(),
-            "guard": "none",
-            "reward_mean": mean_of(rewards),
-            "reward_max": float(rewards.max()),
-        }
-
-    def _after_tell(self, rewards: np.ndarray) -> str:
-        """Test convergence; restart (IPOP) while restarts are left, else stop."""
-        reason = self._converged(rewards)
-        if not reason:
-            return ""
-        self._stop = reason
-        self._optima.append((self.policy, mean_of(rewards)))
-        if self._restart >= self.params["restarts"]:
-            if reason == "tolupsigma":
-                self._stop_run(reason)
-            self._stopped = True
-            return reason
-        self._restart += 1
-        self._policy = self._initial
-        self._reset_run()
-        self._run_best, self._run_range = np.zeros(0), 0.0
-        return reason
-
-    def _tell_restarting(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
-        """:meth:`_tell`, then the restart test; a stopped strategy only reports the batch."""
-        restart, popsize = self._restart, len(rewards)
-        if self._stopped:
-            info = self._stopped_info(rewards)
-            reason = ""
-        else:
-            info = self._tell(thetas, rewards)
-            reason = self._after_tell(rewards)
+    def tell(self, thetas: np.ndarray, rewards: np.ndarray) -> dict[str, Any]:
+        """The current run's ``tell``; when it stopped the run, keep its optimum and restart if allowed."""
+        running, restart = not self._inner.stopped, self._run.index
+        info = self._inner.tell(thetas, rewards)
+        if running and self._inner.stopped:
+            self._run.optima.append((self._inner.policy, float(info["reward_mean"])))
+            final = set(info["stop"]) & self._inner.final_stops
+            if self._run.index < self._restarts and not final:
+                self._next_run()
         info.update(
-            stop=reason, stopped=self._stopped, restart=self._restart, restarted=self._restart > restart,
-            popsize=popsize, n_optima=len(self._optima),
+            stopped=self.stopped, restart=self._run.index, restarted=self._run.index > restart,
+            n_optima=len(self._run.optima),
         )  # fmt: skip
         return info
 
-    # ------------------------------------------------------------------ persistence
-    def _restart_state(self) -> StrategyState:
-        """The restart part of the saved state (saved only when ``restarts`` > 0)."""
-        data = {
-            "restart": self._restart,
-            "stopped": self._stopped,
-            "stop": self._stop,
-            "population0": self._population0,
-            "run_range": self._run_range,
-            "optima_rewards": [r for _, r in self._optima],
-        }
-        arrays = {
-            "initial_mean": self._initial.mean,
-            "initial_cov": self._initial.cov,
-            "run_best": self._run_best,
-            "optima_means": np.array([g.mean for g, _ in self._optima]).reshape(-1, self.dim),
-            "optima_covs": np.array([g.cov for g, _ in self._optima]).reshape(-1, self.dim, self.dim),
-        }
-        return data, arrays
+    def _next_run(self) -> None:
+        """Start run k + 1 from the initial distribution; the update count and the best reward go on."""
+        ended = self._inner
+        self._run.index += 1
+        self._inner = self._factory(self._run, self._rng)
+        self._inner.n_updates = ended.n_updates
+        best = getattr(ended, "best_reward", None)
+        if best is not None and hasattr(self._inner, "best_reward"):
+            self._inner.best_reward = best
 
-    def _set_restart_state(self, state: Any, arrays: dict[str, np.ndarray]) -> None:
-        """Restore what :meth:`_restart_state` saved."""
-        if not isinstance(state, dict):
-            raise ValueError("strategy state: 'restart' must be a mapping")
-        self._initial = Gaussian(arrays["initial_mean"], arrays["initial_cov"])
-        self._initial_std = largest_std(self._initial.cov)
-        self._restart = check_count(state["restart"], "restart.restart", 0, self.params["restarts"])
-        if not isinstance(state["stopped"], bool):
-            raise ValueError(f"restart.stopped must be true or false, got {state['stopped']!r}")
-        self._stopped = state["stopped"]
-        self._stop = str(state.get("stop", ""))
-        population0 = state.get("population0")
-        self._population0 = (
-            None
-            if population0 is None
-            else check_count(population0, "restart.population0", 1, MAX_POPULATION)
+    # ------------------------------------------------------------------ persistence
+    def get_state(self) -> StrategyState:
+        """The current run's state, which holds the run (its number, N₀, the optima) in its layout."""
+        return self._inner.get_state()
+
+    def set_state(self, data: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        """Restore a saved run: the strategy restores its part and the :class:`Run` it was built with."""
+        self._inner.set_state(data, arrays)
+
+
+def restarting(
+    cls: Callable[..., Strategy], mean: np.ndarray, cov: np.ndarray, seed: int | None, params: dict[str, Any]
+) -> Strategy:
+    """``cls(mean, cov, seed=seed, **params)``, wrapped in :class:`Restarts` when ``params`` asks for
+    restarts: each run is ``cls(mean, cov, seed=<the shared generator>, run=<its Run>, **params)``."""
+    restarts = params.get("restarts", 0)
+    if not restarts or "restarts" not in getattr(cls, "defaults", {}):
+        return cls(mean, cov, seed=seed, **params)  # its own check refuses a restarts it does not take
+    merged = check_restart_params({**RESTART_DEFAULTS, **params})
+
+    def factory(run: Run, rng: np.random.Generator) -> Strategy:
+        return cls(mean, cov, seed=rng, run=run, **params)
+
+    return Restarts(factory, merged["restarts"], merged["incpopsize"], seed=seed)
+
+
+def check_run(params: dict[str, Any], run: Run | None) -> Run | None:
+    """``run`` when the strategy restarts (``restarts`` > 0), None when it does not: a restarting strategy
+    is one run of a controller, and only a controller builds one."""
+    if bool(params["restarts"]) != (run is not None):
+        raise ValueError(
+            f"restarts={params['restarts']}: the restarts are run by a controller; build the strategy with "
+            "make_strategy (trainers.strategies.restarts.restarting)"
         )
-        self._run_range = check_non_negative(state["run_range"], "restart.run_range")
-        self._run_best = np.asarray(arrays["run_best"], dtype=np.float64).reshape(-1)
-        means = np.asarray(arrays["optima_means"], dtype=np.float64).reshape(-1, self.dim)
-        covs = np.asarray(arrays["optima_covs"], dtype=np.float64).reshape(-1, self.dim, self.dim)
-        rewards = state["optima_rewards"]
-        if not isinstance(rewards, list) or not len(rewards) == len(means) == len(covs) <= self._restart + 1:
-            raise ValueError(
-                f"restart.optima_rewards: {len(means)} optima are saved for {self._restart} restarts done; "
-                "optima_rewards, optima_means and optima_covs must hold one entry per converged run"
-            )
-        self._optima = [(Gaussian(m, c), float(r)) for m, c, r in zip(means, covs, rewards, strict=True)]
+    return run

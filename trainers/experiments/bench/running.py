@@ -56,7 +56,7 @@ from trainers.experiments.bench.records import (
     load_records,
 )
 from trainers.experiments.bench.reports import write_outputs
-from trainers.strategies import make_strategy
+from trainers.strategies import STRATEGIES, make_strategy
 from trainers.strategies.base import largest_std
 
 
@@ -73,19 +73,19 @@ def build_problem(
     return local_problem(spec)
 
 
-#: Strategies whose population is their ``popsize`` parameter (the spec's ``n`` becomes it).
-POPULATION_STRATEGIES = ("cmaes", "lra-cma", "sep-cma")
-
-
 def _batch_size(spec: Mapping[str, Any], dim: int) -> int:
     n = spec.get("n", 20)
     return default_popsize(dim) if n == "default" else int(n)
 
 
 def _make(spec: Mapping[str, Any], problem: Problem, seed: int, n: int) -> Any:
+    """The spec's strategy; one whose population is a parameter (``popsize``, a CMA-ES's: it is fixed
+    when the strategy is built) gets the spec's ``n`` as its population, unless it restarts (IPOP
+    starts from the strategy's default population)."""
     params = dict(spec.get("params", {}))
-    if spec["strategy"] in POPULATION_STRATEGIES and params.get("restarts") is None:
-        params.setdefault("popsize", n)  # a CMA-ES fixes its population when it is built
+    defaults = getattr(STRATEGIES.get(str(spec["strategy"]).lower()), "defaults", {})
+    if "popsize" in defaults and params.get("restarts") is None:
+        params.setdefault("popsize", n)
     cov = problem.init_std**2 * np.eye(problem.dim)
     return make_strategy(spec["strategy"], problem.init_mean, cov, seed=seed, **params)
 
@@ -140,7 +140,9 @@ def run_one(
         if all(h is not None for h in record.hits_mean + record.hits_best):
             record.stop = "solved"
             break
-        if std < COLLAPSE_RATIO * initial_std and not _can_restart(strategy):
+        # a strategy with restarts left is ended by its own stop test, not by the collapse rule (pycma's
+        # tolx fires far below COLLAPSE_RATIO; ending the run there would deny the restarts it has)
+        if std < COLLAPSE_RATIO * initial_std and not getattr(strategy, "restarts_left", 0):
             record.stop = "collapsed"
             record.collapsed = record.hits_mean[-1] is None
             break
@@ -163,14 +165,6 @@ def _mark_hits(hits: list[int | None], levels: np.ndarray, reward: float, spent:
     for i, level in enumerate(levels):
         if hits[i] is None and reward >= level:
             hits[i] = spent
-
-
-def _can_restart(strategy: Any) -> bool:
-    """True while an IPOP strategy has restarts left: its own stop test, not the collapse rule, ends
-    its runs (pycma's ``tolx`` fires far below ``COLLAPSE_RATIO``; ending the run there would deny
-    pycma-IPOP the restarts it is configured with)."""
-    restarts = int(getattr(strategy, "params", {}).get("restarts") or 0)
-    return getattr(strategy, "restarts_done", restarts) < restarts
 
 
 def _pool_job(
