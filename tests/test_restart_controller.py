@@ -188,3 +188,20 @@ def test_a_stop_saved_as_a_reason_name_loads_as_a_stop_dict() -> None:
     data["stop"] = ["tolupsigma"]
     with pytest.raises(ValueError, match=r"strategy\.stop: must map stop reasons"):
         clone.set_state(data, arrays)
+
+
+def test_a_config_with_restarts_is_checked_by_building_the_restarting_strategy() -> None:
+    """The config check built ``cls(..., restarts=9)`` itself, which a strategy no controller runs refuses."""
+    import yaml
+
+    from trainers.experiments.config import ConfigError, validate_config
+
+    raw = yaml.safe_load((Path(__file__).parents[1] / "configs" / "multimodal2d.yaml").read_text())
+    raw["strategies"] = {"dreps": {"restarts": 9, "incpopsize": 2}, "reps": {"restarts": 1}}
+    config = validate_config(raw)
+    assert config["strategies"]["dreps"]["restarts"] == 9
+    raw["strategies"] = {"dreps": {"restarts": 9, "incpopsize": 0.5}}
+    with pytest.raises(
+        ConfigError, match=r"strategies\.dreps\.incpopsize: invalid value: incpopsize must be"
+    ):
+        validate_config(raw)

@@ -510,8 +510,10 @@ def _check_strategy_params(name: str, params: dict[str, Any], key: str) -> None:
                 f"{key}.{unknown[0]}: unknown parameter (allowed: {', '.join(sorted(defaults))})"
             )
     _check_cma_options(params.get("cma_options"), key)  # first: it names the option and suggests one
+    from trainers.strategies.restarts import restarting
+
     try:
-        cls(np.zeros(2), np.eye(2), seed=0, **params)
+        restarting(cls, np.zeros(2), np.eye(2), 0, params)
     except (TypeError, ValueError) as err:
         bad = next((p for p in params if p in str(err)), None)
         where = f"{key}.{bad}" if bad else key
