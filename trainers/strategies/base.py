@@ -38,7 +38,7 @@ StrategyState = tuple[dict[str, Any], dict[str, np.ndarray]]
 #: * ``guard``: the KL guard's rung (``"none"`` for a strategy without one; ``docs/algorithm.md``);
 #: * ``reward_mean``, ``reward_max``: of this batch;
 #: * ``stop``: the reasons this ``tell`` ended the run, reason -> value (``{}`` on every other ``tell``);
-#: * ``stopped``: the strategy has halted: its distribution is final and later ``tell``\ s learn nothing;
+#: * ``stopped``: the strategy has halted: its distribution is final, later ``tell`` calls learn nothing;
 #: * ``popsize``: the number of rollouts told.
 INFO_KEYS: dict[str, type | tuple[type, ...]] = {
     "kl": float, "entropy": float, "guard": str, "reward_mean": float, "reward_max": float, "stop": dict,

@@ -135,7 +135,8 @@ class Restarts(Strategy):
     controller does not have are the current run's (``model.strategy.memory_repulsors()`` of a
     restarting DREPS, ``_es`` of a restarting CMA-ES). The ``tell`` info is the run's, plus ``restart``
     (the run's number), ``restarted`` (this ``tell`` began a new run), ``n_optima``; ``stopped`` is the
-    controller's (true only when no run is left).
+    controller's (true only when no run is left). The ``kl`` of a ``tell`` that restarts is the ended
+    run's last update: the jump back to the initial distribution is not an update.
     """
 
     def __init__(self, factory: Factory, restarts: int, incpopsize: float, seed: int | None = None) -> None:
