@@ -107,10 +107,13 @@ def test_an_earlier_file_loads_every_field_as_recorded(name: str) -> None:
 
 
 def test_saving_a_loaded_earlier_file_writes_the_same_data(name: str) -> None:
-    """The same ``data.json`` text (keys, order, values) and the same arrays, normaliser included."""
+    """The same ``data.json`` text (keys, order, values) and the same arrays, normaliser included. One
+    value is upgraded on purpose: a restarting strategy's stop reason, saved as a string (``""`` while
+    it ran) before every strategy's stop became a dict of reasons, is written back as that dict."""
     buffer = io.BytesIO()
     _load(name).save(buffer)
-    assert _data_json(buffer) == _data_json(DATA / f"{name}.zip")
+    earlier = _data_json(DATA / f"{name}.zip")
+    assert _data_json(buffer) == earlier.replace('"stop": ""', '"stop": {}')
     again, before = read_model_file(buffer)[1], read_model_file(DATA / f"{name}.zip")[1]
     assert list(again) == list(before)
     for key, value in before.items():
