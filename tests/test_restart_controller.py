@@ -46,9 +46,10 @@ def _of_type(value: Any, kind: Any) -> bool:
     return isinstance(value, kind) and not isinstance(value, bool)
 
 
-CASES = [(name, 0) for name in sorted(STRATEGIES)] + [
-    (name, 2) for name in sorted(STRATEGIES) if _restartable(name)
-]
+#: The strategies the package ships (other test modules register their own, e.g. a faulty one, into the
+#: same registry before this list is made).
+SHIPPED = sorted(name for name, kind in STRATEGIES.items() if kind.__module__.startswith("trainers."))
+CASES = [(name, 0) for name in SHIPPED] + [(name, 2) for name in SHIPPED if _restartable(name)]
 
 
 @pytest.mark.parametrize(("name", "restarts"), CASES)
