@@ -218,7 +218,23 @@ SHOWN = {
         *(f"bench/{name}/headline.md" for name in ("robot", "highd", "largescale", "regression", "ablation")),
         "gym/benchmark.md",
     },
-    "docs/benchmarks.md": {"speed/core.md", "speed/trainer.md", "speed/wam.md", "gym/rollout_backends.md"},
+    "docs/benchmarks.md": {
+        *("speed/core.md", "speed/trainer.md", "speed/wam.md", "gym/rollout_backends.md"),
+        *("bench/paper/headline.md", "bench/wam/ert.md", "bench/bbob/headline.md"),
+        *(f"records/{name}.md" for name in ("default_bench_cpu", "bench_times", "where_dreps_stands")),
+    },
+    "docs/gymnasium.md": {"gym/mountaincar/summary.md", "gym/swimmer/summary.md"},
+    "docs/algorithm.md": {
+        *(f"bench/{name}/ratios.md" for name in ("robot", "highd", "largescale", "regression")),
+        *(
+            f"records/first_round_{name}.md"
+            for name in ("ablation_n50_ert", "n20_ert", "ratios_n50", "bottles")
+        ),
+        *(f"records/{name}.md" for name in ("targets_previous_default", "targets_first_round")),
+        *(f"records/ipop_memory_target_{name}.md" for name in ("0.1", "1")),
+    },
+    "docs/guarantees.md": {"records/outlier_tell.md", "records/cost_of_checks.md"},
+    "docs/trainer.md": {"records/trainer_overhead.md"},
     "docs/environments.md": {
         *(f"watch/{name}.md" for name in ("bottles", "circle", "swimmer")),
         "backends/summary.md",
@@ -298,6 +314,44 @@ def test_prose_may_not_state_a_measured_figure() -> None:
     ]
     for text in definitions:
         assert results_blocks.figures_in_prose(text) == [], text
+
+
+def test_a_hand_typed_measured_table_row_fails_and_the_same_row_in_a_block_passes(tmp_path: Path) -> None:
+    """A table row of docs/*.md that states a measured figure goes stale when the run is repeated; in a
+    results block it is the file's, and ``docs --check`` keeps it equal to it."""
+    measured = [
+        "| bench_paper | 4 min 47 s | 9.2 min |",
+        "| reps-N10 | 77.6 (19/20) | ∞ (0/120) |",
+        "| 2-D | **1.44×** pycma's ERT |",
+        "| reps-N20 | 1.18e+04 |",
+        "| DREPS update | 1.50 / 1.42 ms | 1.46 ms |",
+    ]
+    for row in measured:
+        assert results_blocks.figures_in_tables(f"# T\n\n{row}\n", "docs/x.md"), row
+    allowed = [
+        "| update ≤ 2 ms at N = 50, D = 20 | target ≤ 10 min |",
+        "| `motion_time` | in (0, 60] s and a multiple of 10 ms |",
+        "| `init_std` | 0.5 h / (√(o + 1) · max(1, s)) |",
+        "| `n_dims` | an integer ≥ 2 (0/1 → an error) |",
+        "| Swimmer (325) | 100 | 1,450 |",
+        "| strategy | 1% | 0.1% |",
+    ]
+    for row in allowed:
+        assert results_blocks.figures_in_tables(f"# T\n\n{row}\n", "docs/x.md") == [], row
+    table = "| a | b |\n|---|---|\n| reps | 48/50 |\n"
+    (tmp_path / "docs/results/records").mkdir(parents=True)
+    (tmp_path / "docs/results/records/r.md").write_text(table, encoding="utf-8")
+    head = "# T\n\nRun with `python -m dreps_gym compare c.yaml`, kept in docs/results/records/r.md:\n\n"
+    page = tmp_path / "docs/page.md"
+    page.write_text(head + table, encoding="utf-8")
+    assert results_blocks.problems(tmp_path, [page]) == [
+        "docs/page.md:7: the table row states '48/50', a measured figure outside a results block "
+        "(move the table into a docs/results/ file)"
+    ]
+    page.write_text(
+        f"{head}<!-- results: docs/results/records/r.md -->\n{table}<!-- /results -->\n", encoding="utf-8"
+    )
+    assert results_blocks.problems(tmp_path, [page]) == []
 
 
 @pytest.mark.parametrize("page", [README, *DOCS_PAGES], ids=lambda page: page.name)

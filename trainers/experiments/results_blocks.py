@@ -10,9 +10,11 @@ whose content is that file, verbatim::
 
 ``dreps-gym docs`` rewrites every block of README.md and docs/*.md from its file; ``--check`` changes
 nothing and fails (exit 1) when a block differs from its file, when a block has no command beside it (a
-``python ...`` line earlier in the same section naming the file or its folder), or when README's prose
-outside the blocks states a run time, a success count or a speed ratio. A re-run that changes a number
-therefore fails the tests until the pages are regenerated, and prose cannot keep a stale figure.
+``python ...`` line earlier in the same section naming the file or its folder), when README's prose
+outside the blocks states a run time, a success count or a speed ratio, or when a table row of docs/*.md
+outside the blocks does (or states an ERT). A re-run that changes a number therefore fails the tests until
+the pages are regenerated, and neither prose nor a hand-typed table can keep a stale figure. Figures of
+past experiments that no current command reproduces live under ``docs/results/records/``.
 
 Standard library only: it runs without any extra, and the tests import it directly.
 """
@@ -41,6 +43,16 @@ _FIGURES = (
     re.compile(r"(?<![\w/.])\d+/\d+(?![\w/.])"),
     re.compile(r"\b\d+(?:\.\d+)?×"),
 )
+#: The measured figures a Markdown table row of docs/*.md may only state inside a results block: a cell
+#: that is a duration ("4 min 47 s", "1.2 ms", "1.50 / 1.42 ms"; a bound "≤ 10 min", a formula "0.5 h / …"
+#: or a duration inside a definition, "a multiple of 10 ms", is not), a success count n/m over more than
+#: one run ("19/20"; "0/1" is a definition), a speed ratio ("1.44×") and an ERT in the harness's notation
+#: ("1.18e+04"). A citation's table (a paper's published figures) states none of them.
+_CELL_DURATION = re.compile(
+    r"^\s*(?:\*\*)?[~≈]?\d[\d,.]*(?:\s?/\s?\d[\d,.]*)*\s?(?:ms|s|min|h|seconds?|minutes?|hours?)\b(?!\s*/)"
+)
+_COUNT = re.compile(r"(?<![\w/.])(\d+)/(\d+)(?![\w/.])")
+_ERT = re.compile(r"(?<![\w.])\d(?:\.\d+)?e[+-]\d\d\b")
 _PAGES = ("README.md", "docs/*.md")
 
 
@@ -153,6 +165,24 @@ def figures_in_prose(text: str, page: str = "page") -> list[str]:
     ]
 
 
+def figures_in_tables(text: str, page: str = "page") -> list[str]:
+    """One message per Markdown table row outside the results blocks that states a measured figure."""
+    messages = []
+    for number, line in prose(text):
+        if not line.lstrip().startswith("|"):
+            continue
+        cells = line.strip().strip("|").split("|")
+        found = [m.group(0) for m in map(_CELL_DURATION.search, cells) if m]
+        found += [m.group(0) for m in _COUNT.finditer(line) if int(m[1]) <= int(m[2]) and int(m[2]) > 1]
+        found += [m.group(0) for pattern in (_FIGURES[2], _ERT) for m in pattern.finditer(line)]
+        if found:
+            messages.append(
+                f"{page}:{number}: the table row states {', '.join(repr(f.strip()) for f in found)}, a "
+                "measured figure outside a results block (move the table into a docs/results/ file)"
+            )
+    return messages
+
+
 def problems(root: Path, pages: Sequence[Path] | None = None) -> list[str]:
     """Everything ``docs --check`` reports for the pages (default README.md and docs/*.md)."""
     messages = []
@@ -160,8 +190,9 @@ def problems(root: Path, pages: Sequence[Path] | None = None) -> list[str]:
         name = str(page.relative_to(root)) if page.is_relative_to(root) else str(page)
         text = page.read_text(encoding="utf-8")
         messages += stale(text, root, name) + commandless(text, name)
-        if page.name == "README.md":
-            messages += figures_in_prose(text, name)
+        messages += (
+            figures_in_prose(text, name) if page.name == "README.md" else figures_in_tables(text, name)
+        )
     return messages
 
 
@@ -174,7 +205,7 @@ def add_arguments(parser: Any) -> None:
     parser.description = (
         "Copy every results file (docs/results/...) into the results blocks of README.md and docs/*.md "
         "that show it; --check changes nothing and fails if a block is stale, has no command beside it, "
-        "or README's prose states a measured figure outside a block."
+        "or README's prose or a table row of docs/*.md states a measured figure outside a block."
     )
     parser.add_argument("pages", nargs="*", type=Path, help="pages to update (default: README.md docs/*.md)")
     parser.add_argument("--root", type=Path, default=Path("."), help="the repository (default: .)")
